@@ -1,0 +1,1 @@
+"""Backends: one folder per target, each with templates of the same names (Brian2-style)."""

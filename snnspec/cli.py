@@ -1,0 +1,146 @@
+"""The ``snnspec`` command line: validate, compile and schema (training and the rest arrive with their issues).
+
+Exit codes: 0 success, 2 invalid spec or usage, 1 an internal error (a bug: please report it). Set
+``SNNSPEC_DEBUG=1`` to see the traceback of an internal error.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+app = typer.Typer(
+    name="snnspec",
+    help="A declarative compiler for spiking neural networks with on-line plasticity: YAML specs in, "
+    "a graph IR and generated backend code out.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+def _fail(message: str, code: int = 2) -> None:
+    typer.echo(message, err=True)
+    raise typer.Exit(code)
+
+
+def _guard(fn):
+    """Run a command body: SpecError -> exit 2 with its message; anything else -> exit 1, no traceback."""
+
+    def run(*args, **kwargs):
+        from snnspec.errors import SpecError
+
+        try:
+            return fn(*args, **kwargs)
+        except SpecError as exc:
+            _fail(f"error: {exc}" if not exc.diagnostics else str(exc))
+        except typer.Exit:
+            raise
+        except KeyboardInterrupt:
+            _fail("interrupted", 130)
+        except Exception as exc:  # pragma: no cover - a bug, reported without a traceback
+            if os.environ.get("SNNSPEC_DEBUG"):
+                raise
+            _fail(f"internal error: {type(exc).__name__}: {exc} (set SNNSPEC_DEBUG=1 for the traceback)", 1)
+
+    run.__name__ = fn.__name__
+    run.__doc__ = fn.__doc__
+    return run
+
+
+SpecArg = Annotated[Path, typer.Argument(help="the spec file (YAML)", show_default=False)]
+
+
+@app.command()
+def validate(
+    spec: SpecArg,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
+) -> None:
+    """Check a spec: YAML, schema, includes, equations, symbols, scopes, shapes, cycles and sizes.
+
+    Exits 0 when valid, 2 with one located message (file:line:col: field: cause) otherwise."""
+
+    @_guard
+    def body() -> None:
+        from snnspec.ir.build import build_ir
+        from snnspec.spec.check import check_spec
+        from snnspec.spec.loader import load_spec
+
+        t0 = time.perf_counter()
+        loaded = load_spec(spec)
+        if loaded.root.network is None:
+            checked = check_spec(loaded)
+            what = f"library: {len(checked.neurons)} neuron models, {len(checked.rules)} rules, {len(loaded.schedules)} schedules"
+        else:
+            ir = build_ir(loaded)
+            c = ir.cost
+            what = f"network '{ir.name}': {c['populations']} populations, {c['neurons']} neurons, {c['synapses']} synapses ({c['plastic_synapses']} plastic)"
+        if not quiet:
+            typer.echo(f"{spec}: ok ({what}; {1000 * (time.perf_counter() - t0):.0f} ms)")
+
+    body()
+
+
+@app.command("compile")
+def compile_(
+    spec: SpecArg,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: build/<spec name>)")] = None,
+    png: Annotated[bool, typer.Option("--png/--no-png", help="draw the graph to graph.png")] = True,
+) -> None:
+    """Compile a network spec: write the IR (ir.json, graph.dot, graph.png) and summary.txt to the folder."""
+
+    @_guard
+    def body() -> None:
+        from snnspec.ir.build import build_ir
+        from snnspec.ir.export import write_outputs
+
+        ir = build_ir(spec)
+        folder = out if out is not None else Path("build") / ir.name
+        written, summary, notes = write_outputs(ir, folder, png=png)
+        typer.echo(summary)
+        for note in notes:
+            typer.echo(f"note: {note}", err=True)
+        typer.echo(f"wrote {', '.join(str(p) for p in written)}")
+
+    body()
+
+
+@app.command()
+def schema(
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="write to this file instead of stdout")] = None,
+) -> None:
+    """Print the JSON Schema of the spec language (for editor completion, e.g. yaml-language-server)."""
+
+    @_guard
+    def body() -> None:
+        import json
+
+        from snnspec.spec.models import SpecFile
+
+        text = json.dumps(SpecFile.model_json_schema(by_alias=True), indent=2)
+        if out is None:
+            typer.echo(text)
+        else:
+            out.write_text(text + "\n")
+            typer.echo(f"wrote {out}")
+
+    body()
+
+
+def main() -> None:
+    """Console entry point."""
+    try:
+        app()
+    except SystemExit as exc:  # typer/click exit codes pass through
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        sys.exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,65 @@
+"""Located diagnostics: every problem with a spec names file, line, column, field path and cause.
+
+A :class:`SpecError` carries one or more :class:`Diagnostic`; the CLI prints the first (and a count of the
+rest) as ``file:line:col: path: message`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+PathPart = str | int
+Path = tuple[PathPart, ...]
+
+
+def format_path(path: Sequence[PathPart]) -> str:
+    """``("network", "projections", 2, "rule")`` -> ``network.projections[2].rule``."""
+    out = ""
+    for part in path:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def did_you_mean(word: str, candidates: Iterable[str]) -> str:
+    """A ``" (did you mean 'x'?)"`` suffix for the closest candidate, or ``""``."""
+    best = difflib.get_close_matches(str(word), [str(c) for c in candidates], n=1, cutoff=0.6)
+    return f" (did you mean '{best[0]}'?)" if best else ""
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One located problem. ``line`` and ``col`` are 1-based; 0 means 'not known'."""
+
+    file: str
+    line: int
+    col: int
+    path: str
+    message: str
+
+    def __str__(self) -> str:
+        where = self.file
+        if self.line:
+            where += f":{self.line}:{self.col}"
+        return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+
+
+@dataclass
+class SpecError(Exception):
+    """A spec could not be loaded, validated or compiled; ``diagnostics`` says where and why."""
+
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        if not self.diagnostics:
+            return "invalid spec"
+        first = str(self.diagnostics[0])
+        more = len(self.diagnostics) - 1
+        return first + (f"\n  (and {more} more error{'s' if more > 1 else ''})" if more else "")
