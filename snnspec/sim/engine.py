@@ -1,0 +1,300 @@
+"""The batched quadruped simulation in NumPy: N robots, one ``mujoco.rollout`` call per control step.
+
+Each control step: actions -> control vector (per-robot g, Kp, Kd in ctrl, see ``robot.py``) -> one
+``Rollout.rollout`` of ``decimation`` physics substeps for all robots on a persistent thread pool (the PD law
+runs inside every substep, in C) -> vectorised observations, rewards, terminations over the stacked states
+and sensors -> per-robot resets of the finished robots. No Python loops over robots except when building the
+model list for robots whose friction changed at a reset.
+
+``QuadrupedEnv`` (env.py) wraps this with torch tensors; ``gym_adapter.py`` with Gymnasium's API.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from snnspec.sim import observations as obs_mod
+from snnspec.sim.config import EnvConfig
+from snnspec.sim.randomization import PRIVILEGED_DIM, ParameterSampler, normalise
+from snnspec.sim.rewards import active_terms, compute_rewards, update_feet_air_time
+from snnspec.sim.robot import (
+    DEFAULT_JOINT_POS,
+    LEGS,
+    NUM_CTRL,
+    NUM_JOINTS,
+    STATE_SPEC,
+    Layout,
+    ModelBank,
+    layout_of,
+    load_model,
+)
+from snnspec.sim.terrain import Heightfield, generate_heightfield
+
+OBS_DIM = obs_mod.OBS_DIM
+ACTION_DIM = obs_mod.ACTION_DIM
+HISTORY_DIM = OBS_DIM + ACTION_DIM
+
+# sensor groups inside CONTACT_GEOMS: trunk, 4 thighs + 4 calves, 4 feet
+_TRUNK = 0
+_LIMBS = slice(1, 9)
+_FEET = slice(9, 13)
+
+
+@dataclass
+class StepResult:
+    obs: np.ndarray  # (N, 48) float32, after auto-reset
+    priv: np.ndarray  # (N, PRIVILEGED_DIM) float32, after auto-reset
+    reward: np.ndarray  # (N,) float32
+    terminated: np.ndarray  # (N,) bool
+    truncated: np.ndarray  # (N,) bool, time-outs that did not also terminate
+    info: dict[str, Any]
+
+
+def build_heightfield(cfg: EnvConfig, seed: int) -> Heightfield | None:
+    t = cfg.terrain
+    if t.preset == "flat":
+        return None
+    v, h = t.scales()
+    return generate_heightfield(
+        size=t.size, vertical_scale=v, horizontal_scale=h, octaves=t.octaves, lacunarity=t.lacunarity,
+        gain=t.gain, amplitude=t.amplitude, frequency=t.frequency, seed=seed if t.seed is None else t.seed,
+    )
+
+
+class QuadrupedSim:
+    """N A1 robots, NumPy in and out. See the module docstring for the per-step pipeline."""
+
+    def __init__(self, num_envs: int, cfg: EnvConfig | None = None, seed: int = 0) -> None:
+        self.cfg = cfg = cfg if cfg is not None else EnvConfig()
+        cfg.validate()
+        if num_envs < 1:
+            raise ValueError("num_envs must be >= 1")
+        self.num_envs = n = int(num_envs)
+        self.seed = int(seed)
+        streams = np.random.SeedSequence(self.seed).spawn(4)
+        self._rng_params, self._rng_cmd, self._rng_reset, self._rng_noise = (
+            np.random.default_rng(s) for s in streams
+        )
+        c = cfg.control
+        self.dt = cfg.policy_dt
+        self.decimation = c.decimation
+        self.max_episode_steps = cfg.max_episode_steps
+
+        self.heightfield = build_heightfield(cfg, self.seed)
+        base = load_model(self.heightfield)
+        base.opt.timestep = c.sim_dt
+        base.jnt_actfrcrange[1:] = [-c.torque_limit, c.torque_limit]
+        self.base_model = base
+        self.layout: Layout = layout_of(base)
+        self.bank = ModelBank(base, cfg.randomization.friction_resolution)
+        self.models: list[mujoco.MjModel] = [base] * n
+        nthread = max(0, int(cfg.nthread)) if n > 1 else 0
+        self._datas = [mujoco.MjData(base) for _ in range(max(1, nthread))]
+        self._rollout = mujoco.rollout.Rollout(nthread=nthread)
+
+        lay = self.layout
+        d = mujoco.MjData(base)
+        mujoco.mj_resetDataKeyframe(base, d, base.key("stand").id)
+        self._s0 = np.empty(lay.nstate)
+        mujoco.mj_getState(base, d, self._s0, STATE_SPEC)
+        self._q0 = DEFAULT_JOINT_POS.copy()
+
+        self.state = np.tile(self._s0, (n, 1))
+        self._ctrl = np.zeros((n, self.decimation, NUM_CTRL))
+        self._out_state = np.zeros((n, self.decimation, lay.nstate))
+        self._out_sensor = np.zeros((n, self.decimation, lay.nsensor))
+        self._warmstart = np.zeros((n, base.nv))
+
+        self.sampler = ParameterSampler(cfg, n, self._rng_params)
+        self.params = np.zeros((n, PRIVILEGED_DIM))
+        self.priv = np.zeros((n, PRIVILEGED_DIM), dtype=np.float32)
+        self.commands = np.zeros((n, 3))
+        self.actions = np.zeros((n, ACTION_DIM))
+        self.last_dof_vel = np.zeros((n, NUM_JOINTS))
+        self.air_time = np.zeros((n, len(LEGS)))
+        self.last_contact = np.zeros((n, len(LEGS)), dtype=bool)
+        self.episode_step = np.zeros(n, dtype=np.int64)
+        self.episode_return = np.zeros(n)
+        self.history = np.zeros((n, cfg.history_len, HISTORY_DIM), dtype=np.float32)
+        self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        self._noise = obs_mod.noise_vector(cfg.noise) if cfg.noise.enabled else None
+        self.reward_terms = active_terms(cfg.rewards)
+
+    # ------------------------------------------------------------------ state views
+    @property
+    def qpos(self) -> np.ndarray:
+        return self.state[:, self.layout.qpos]
+
+    @property
+    def qvel(self) -> np.ndarray:
+        return self.state[:, self.layout.qvel]
+
+    # ------------------------------------------------------------------ reset
+    def reset(self) -> tuple[np.ndarray, np.ndarray]:
+        """Reset every robot; returns (obs (N, 48), priv (N, PRIVILEGED_DIM))."""
+        self.reset_idx(np.arange(self.num_envs))
+        return self.obs.copy(), self.priv.copy()
+
+    def reset_idx(self, ids: np.ndarray) -> None:
+        """Start a new episode for robots ``ids``: new parameters, command, perturbed standing pose."""
+        ids = np.asarray(ids, dtype=np.int64)
+        k = len(ids)
+        if k == 0:
+            return
+        cfg, lay = self.cfg, self.layout
+        params = self.sampler.sample(ids)
+        if cfg.randomization.friction.enabled:
+            params[:, 3] = self.bank.quantise(params[:, 3])
+        self._apply_params(ids, params)
+
+        cr = cfg.commands
+        lo = np.array([cr.lin_vel_x[0], cr.lin_vel_y[0], cr.ang_vel_yaw[0]])
+        hi = np.array([cr.lin_vel_x[1], cr.lin_vel_y[1], cr.ang_vel_yaw[1]])
+        self.commands[ids] = self._rng_cmd.uniform(lo, hi, size=(k, 3))
+
+        r, rng = cfg.reset, self._rng_reset
+        s = np.tile(self._s0, (k, 1))
+        qpos = s[:, lay.qpos]
+        qvel = s[:, lay.qvel]
+        joints = qpos[:, 7:] * rng.uniform(r.joint_pos_scale[0], r.joint_pos_scale[1], size=(k, NUM_JOINTS))
+        qpos[:, 7:] = np.clip(joints, lay.joint_range[:, 0], lay.joint_range[:, 1])
+        qvel[:, 0:3] = rng.uniform(-r.base_lin_vel, r.base_lin_vel, size=(k, 3))
+        qvel[:, 3:6] = rng.uniform(-r.base_ang_vel, r.base_ang_vel, size=(k, 3))
+        qvel[:, 6:] = 0.0
+        if self.heightfield is not None:
+            w = cfg.terrain.spawn_half_width
+            xy = rng.uniform(-w, w, size=(k, 2))
+            qpos[:, 0:2] = xy
+            # lift the standing pose by the highest ground under the trunk's footprint (0.2 m x 0.15 m)
+            ground = np.max(
+                [self.heightfield.height_at(xy[:, 0] + dx, xy[:, 1] + dy) for dx in (-0.2, 0.2) for dy in (-0.15, 0.15)],
+                axis=0,
+            )
+            qpos[:, 2] += ground + 0.02
+        s[:, lay.qpos] = qpos
+        s[:, lay.qvel] = qvel
+        s[:, 0] = 0.0
+        self.state[ids] = s
+
+        self.actions[ids] = 0.0
+        self.last_dof_vel[ids] = 0.0
+        self.air_time[ids] = 0.0
+        self.last_contact[ids] = False
+        self.episode_step[ids] = 0
+        self.episode_return[ids] = 0.0
+        self.history[ids] = 0.0
+        self.obs[ids] = self._observe(ids)
+
+    def set_parameters(self, ids: np.ndarray, params: np.ndarray) -> None:
+        """Set exact (motor gain, Kp, Kd, friction) for robots ``ids`` until their next reset (evaluation grids)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        params = np.array(params, dtype=np.float64).reshape(len(ids), PRIVILEGED_DIM)
+        params[:, 3] = self.bank.quantise(params[:, 3])
+        self._apply_params(ids, params)
+
+    def _apply_params(self, ids: np.ndarray, params: np.ndarray) -> None:
+        old_friction = self.params[ids, 3]
+        self.params[ids] = params
+        self.priv[ids] = normalise(params)
+        changed = ids[params[:, 3] != old_friction]
+        for i in changed.tolist():
+            f = self.params[i, 3]
+            self.models[i] = self.base_model if f == 1.0 else self.bank.get(f)
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every robot by one control step (``decimation`` physics substeps) and auto-reset."""
+        cfg, lay = self.cfg, self.layout
+        c = cfg.control
+        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs, ACTION_DIM), -c.clip_actions, c.clip_actions)
+        prev_obs = self.obs
+
+        g, kp, kd = self.params[:, 0:1], self.params[:, 1:2], self.params[:, 2:3]
+        gkp = g * kp
+        ctrl = self._ctrl
+        ctrl[:, :, 0:12] = (gkp * (self._q0 + c.action_scale * a))[:, None, :]
+        ctrl[:, :, 12:24] = gkp[:, None, :]
+        ctrl[:, :, 24:36] = (g * kd)[:, None, :]
+        self._rollout.rollout(
+            self.models, self._datas, self.state, ctrl, skip_checks=True, nstep=self.decimation,
+            initial_warmstart=self._warmstart, state=self._out_state, sensordata=self._out_sensor,
+        )
+        self.state[:] = self._out_state[:, -1]
+        sensor = self._out_sensor[:, -1]
+
+        qpos, qvel = self.state[:, lay.qpos], self.state[:, lay.qvel]
+        quat = qpos[:, 3:7]
+        base_lin_vel = obs_mod.quat_rotate_inverse(quat, qvel[:, 0:3])
+        base_ang_vel = qvel[:, 3:6]
+        gravity = obs_mod.projected_gravity(quat)
+        dof_pos, dof_vel = qpos[:, 7:], qvel[:, 6:]
+        torques = sensor[:, lay.torque]
+        force = np.linalg.norm(sensor[:, lay.contact_force], axis=2)  # (N, 13)
+
+        rc = cfg.rewards
+        foot_contact = force[:, _FEET] > rc.foot_contact_force
+        at_touchdown, first_contact = update_feet_air_time(self.air_time, self.last_contact, foot_contact, self.dt)
+        n_coll = np.count_nonzero(force[:, _LIMBS] > rc.collision_contact_force, axis=1)
+        total, terms = compute_rewards(
+            rc, self.dt, commands=self.commands, base_lin_vel=base_lin_vel, base_ang_vel=base_ang_vel,
+            torques=torques, dof_vel=dof_vel, last_dof_vel=self.last_dof_vel, actions=a,
+            last_actions=self.actions, n_collisions=n_coll, air_time_at_touchdown=at_touchdown,
+            first_contact=first_contact,
+        )
+        self.episode_return += total
+        self.episode_step += 1
+
+        tc = cfg.termination
+        terminated = (force[:, _TRUNK] > tc.trunk_contact_force) | (gravity[:, 2] > tc.flip_gravity_z)
+        time_out = self.episode_step >= self.max_episode_steps
+        truncated = time_out & ~terminated
+
+        hist = self.history
+        hist[:, :-1] = hist[:, 1:]
+        hist[:, -1, :OBS_DIM] = prev_obs
+        hist[:, -1, OBS_DIM:] = a
+        self.actions = a
+        self.last_dof_vel = dof_vel.copy()
+        self.obs = obs_mod.compute_observations(
+            base_lin_vel=base_lin_vel, base_ang_vel=base_ang_vel, gravity=gravity, commands=self.commands,
+            dof_pos=dof_pos, default_dof_pos=self._q0, dof_vel=dof_vel, actions=a, clip=cfg.obs_clip,
+            noise=self._noise, rng=self._rng_noise,
+        )
+
+        done = terminated | truncated
+        info: dict[str, Any] = {"reward_terms": terms, "time_outs": truncated.copy()}
+        done_ids = np.flatnonzero(done)
+        info["done_ids"] = done_ids
+        if len(done_ids):
+            info["final_obs"] = self.obs.copy()
+            info["final_priv"] = self.priv.copy()
+            info["episode_return"] = self.episode_return.copy()
+            info["episode_length"] = self.episode_step.copy()
+            self.reset_idx(done_ids)
+        return StepResult(
+            obs=self.obs.copy(), priv=self.priv.copy(), reward=total.astype(np.float32),
+            terminated=terminated, truncated=truncated, info=info,
+        )
+
+    # ------------------------------------------------------------------ observations
+    def _observe(self, ids: np.ndarray) -> np.ndarray:
+        lay = self.layout
+        s = self.state[ids]
+        qpos, qvel = s[:, lay.qpos], s[:, lay.qvel]
+        quat = qpos[:, 3:7]
+        return obs_mod.compute_observations(
+            base_lin_vel=obs_mod.quat_rotate_inverse(quat, qvel[:, 0:3]), base_ang_vel=qvel[:, 3:6],
+            gravity=obs_mod.projected_gravity(quat), commands=self.commands[ids], dof_pos=qpos[:, 7:],
+            default_dof_pos=self._q0, dof_vel=qvel[:, 6:], actions=self.actions[ids], clip=self.cfg.obs_clip,
+            noise=self._noise, rng=self._rng_noise,
+        )
+
+    def close(self) -> None:
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None  # type: ignore[assignment]
