@@ -31,6 +31,16 @@ def did_you_mean(word: str, candidates: Iterable[str]) -> str:
     return f" (did you mean '{best[0]}'?)" if best else ""
 
 
+def suggest(word: str, candidates: Iterable[str], limit: int = 10) -> str:
+    """``did_you_mean``, or else a short list of what is known (``"; known: a, b"``)."""
+    cands = [str(c) for c in candidates]
+    hint = did_you_mean(word, cands)
+    if hint or not cands:
+        return hint
+    shown = ", ".join(cands[:limit]) + (", ..." if len(cands) > limit else "")
+    return f"; known: {shown}"
+
+
 @dataclass(frozen=True)
 class Diagnostic:
     """One located problem. ``line`` and ``col`` are 1-based; 0 means 'not known'."""

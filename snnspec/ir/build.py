@@ -14,7 +14,7 @@ from typing import Any
 
 import networkx as nx
 
-from snnspec.errors import Path, SpecError, did_you_mean
+from snnspec.errors import Path, SpecError, did_you_mean, suggest
 from snnspec.ir.nodes import FeedEdge, InputNode, ModulatorNode, ModuleNode, PopulationNode, ProjectionEdge, RouteEdge
 from snnspec.spec.check import Checked, InitDef, ParamDef, check_spec, constant, init_def
 from snnspec.spec.loader import Located, Spec, load_spec
@@ -137,10 +137,10 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
     for section, role in (("populations", "hidden"), ("readouts", "readout")):
         for name, pop in getattr(net, section).items():
             if pop.model not in checked.neurons:
-                raise ctx.error((section, name, "model"), f"unknown neuron model '{pop.model}'{did_you_mean(pop.model, checked.neurons)}")
+                raise ctx.error((section, name, "model"), f"unknown neuron model '{pop.model}'{suggest(pop.model, checked.neurons)}")
             model = checked.neurons[pop.model]
             if role == "readout" and model.spiking:
-                raise ctx.error((section, name, "model"), f"a readout needs a non-spiking model; '{pop.model}' spikes (use 'li', or put it under populations)")
+                raise ctx.error((section, name, "model"), f"a readout needs a non-spiking model; '{pop.model}' spikes (use a model without 'spike', or put it under populations)")
             params = _override(ctx, (section, name, "params"), model.params, pop.params, f"neuron model '{pop.model}'")
             add(name, PopulationNode(name, pop.size, model, params, role), (section, name))
 
@@ -154,7 +154,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
             for i, s in enumerate(srcs):
                 if s not in where and s not in pending:
                     known = list(where) + list(net.modules)
-                    raise ctx.error(("modules", name, "from", i), f"unknown source '{s}'{did_you_mean(s, known)}")
+                    raise ctx.error(("modules", name, "from", i), f"unknown source '{s}'{suggest(s, known)}")
             if any(s in pending for s in srcs):
                 continue
             add(name, _module(ctx, g, name, mod), ("modules", name))
@@ -172,7 +172,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         path: Path = ("projections", i)
         for end, ref in (("from", proj.source), ("to", proj.target)):
             if ref not in where:
-                raise ctx.error(path + (end,), f"unknown {'source' if end == 'from' else 'target'} '{ref}'{did_you_mean(ref, where)}")
+                raise ctx.error(path + (end,), f"unknown {'source' if end == 'from' else 'target'} '{ref}'{suggest(ref, where)}")
         src, dst = g.nodes[proj.source]["ir"], g.nodes[proj.target]["ir"]
         if dst.kind != "population":
             raise ctx.error(path + ("to",), f"a projection must end at a population or readout; '{proj.target}' is {'an' if dst.kind == 'input' else 'a'} {dst.kind}")
@@ -190,7 +190,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         if proj.rule is not None:
             rname = proj.rule.name
             if rname not in checked.rules:
-                raise ctx.error(path + ("rule",), f"unknown rule '{rname}'{did_you_mean(rname, checked.rules)}")
+                raise ctx.error(path + ("rule",), f"unknown rule '{rname}'{suggest(rname, checked.rules)}")
             rule = checked.rules[rname]
             if not rule.writes_weight:
                 raise ctx.error(path + ("rule",), f"rule '{rname}' never assigns W, so it cannot make a projection plastic (it is a fragment for 'extends')")
@@ -212,7 +212,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
     outputs: dict[str, dict[str, Any]] = {}
     for oname, ref in net.outputs.items():
         if ref not in where:
-            raise ctx.error(("outputs", oname), f"unknown node '{ref}'{did_you_mean(ref, where)}")
+            raise ctx.error(("outputs", oname), f"unknown node '{ref}'{suggest(ref, where)}")
         node = g.nodes[ref]["ir"]
         outputs[oname] = {"node": ref, "size": node.out_size}
     g.graph["outputs"] = outputs

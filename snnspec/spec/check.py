@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from snnspec.errors import Path, SpecError, did_you_mean
+from snnspec.errors import Path, SpecError, did_you_mean, suggest
 from snnspec.expr.evaluate import evaluate
 from snnspec.expr.nodes import Binary, Compare, Equation, Node, Num, Sym
 from snnspec.expr.parse import ExprError, parse_equation, parse_expr
@@ -218,7 +218,7 @@ def _param(loc: Located[Any], sub: Path, name: str, p: Any, env: dict[str, float
 
 
 def _unknown(loc: Located[Any], sub: Path, sym: Sym, known: Mapping[str, Any], context: str) -> SpecError:
-    hint = did_you_mean(sym.name, known)
+    hint = suggest(sym.name, known)
     return loc.error(sub, f"unknown symbol '{sym.name}' in {context}{hint}", col_offset=sym.col)
 
 
@@ -326,7 +326,7 @@ def flatten_rule(spec: Spec, name: str, stack: tuple[str, ...] = ()) -> tuple[di
         if base in stack + (name,):
             raise loc.error(("extends", i), f"rule '{name}' extends itself through {' -> '.join(stack + (name, base))}")
         if base not in spec.rules:
-            raise loc.error(("extends", i), f"unknown rule '{base}'{did_you_mean(base, spec.rules)}")
+            raise loc.error(("extends", i), f"unknown rule '{base}'{suggest(base, spec.rules)}")
         e, u = flatten_rule(spec, base, stack + (name,))
         entries.update(e)
         updates.extend(u)

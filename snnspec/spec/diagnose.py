@@ -36,8 +36,8 @@ def kind_of(v: Any) -> str:
         return "a list"
     if isinstance(v, str):
         return f"the string {v!r}" if len(v) < 40 else "a string"
-    if isinstance(v, float):
-        return f"the number {v:g}"
+    if isinstance(v, (int, float)):
+        return f"the number {v:g}" if isinstance(v, float) else f"the number {v}"
     return f"{type(v).__name__} {v!r}"
 
 
@@ -143,8 +143,8 @@ def _message(err: dict[str, Any], root: type[BaseModel], data: Any, path: Path, 
     if t == "literal_error":
         expected = re.findall(r"'([^']*)'|(\b\d+\b)", str(ctx.get("expected", "")))
         opts = [a or b for a, b in expected]
-        shown = ", ".join(f"'{o}'" for o in opts)
-        return f"{kind_of(value)} is not allowed{did_you_mean(str(value), opts)}; expected one of {shown}"
+        shown = ", ".join(o if o.isdigit() else f"'{o}'" for o in opts)
+        return f"{kind_of(value)} is not allowed{did_you_mean(str(value), opts)}; expected {'one of ' if len(opts) > 1 else ''}{shown}"
     if t in _TYPE_WORDS and _TYPE_WORDS[t]:
         return f"expected {_TYPE_WORDS[t]}, got {kind_of(value)}"
     if t == "string_pattern_mismatch":
@@ -177,6 +177,8 @@ def pydantic_diagnostics(exc: ValidationError, root: type[BaseModel], src: Sourc
         msg = _message(err, root, data, path, is_key)
         full = prefix + path
         key_pos = is_key or err["type"] == "extra_forbidden"
+        if err["type"] == "union_tag_invalid" and isinstance(value, dict) and "kind" in value:
+            full = full + ("kind",)
         diag = src.diag(full, msg, key=key_pos)
         if full in seen:
             continue

@@ -236,8 +236,6 @@ class Population(Model):
 class Readout(Population):
     """A population of a non-spiking model whose output variable is read every step (e.g. joint targets)."""
 
-    model: Name = "li"
-
 
 class Sparse(Model):
     """Random fixed connectivity: each synapse exists with probability ``p`` (mask drawn from ``seed``)."""

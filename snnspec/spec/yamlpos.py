@@ -125,6 +125,8 @@ def load_yaml(text: str, path: str) -> SourceFile:
         if exc.context and exc.problem and "expected a single document" in exc.context:
             problem = "more than one YAML document in the file (remove the '---' separator)"
         line, col = (mark.line + 1, mark.column + 1) if mark else (0, 0)
+        if mark is not None and 0 <= mark.index < len(text) and text[mark.index] == "\t":
+            problem = "a tab character; YAML is indented with spaces"
         raise _err(path, line, col, f"YAML syntax error: {problem}") from None
     except yaml.YAMLError as exc:
         raise _err(path, 0, 0, f"YAML error: {exc}") from None
@@ -156,7 +158,8 @@ class _Builder:
     def build(self, node: yaml.Node, path: Path) -> Any:
         self.count += 1
         if self.count > MAX_NODES:
-            raise self._fail(node, path, f"YAML expands to more than {MAX_NODES} values (alias bomb?); refused")
+            top = self.src.pos(path[:1], key=True)
+            raise _err(self.src.path, top.line, top.col, f"YAML expands to more than {MAX_NODES} values (an alias bomb?); refused", format_path(path[:1]))
         if len(path) > MAX_DEPTH:
             raise self._fail(node, path, f"YAML nested deeper than {MAX_DEPTH} levels")
         if node.tag not in _KNOWN_TAGS:

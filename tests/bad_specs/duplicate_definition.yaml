@@ -1,0 +1,7 @@
+snnspec: 1
+name: dup
+include: [lib/neurons]
+neurons:
+  lif:
+    state: {v: 0.0}
+    update: [v = I]

@@ -1,0 +1,5 @@
+snnspec: 1
+name: a
+---
+snnspec: 1
+name: b

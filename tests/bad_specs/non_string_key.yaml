@@ -1,0 +1,3 @@
+snnspec: 1
+neurons:
+  12: {update: [v = 1]}

@@ -1,0 +1,2 @@
+snnspec: 1
+name: café

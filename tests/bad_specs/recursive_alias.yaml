@@ -1,0 +1,4 @@
+snnspec: 1
+name: rec
+neurons: &n
+  x: *n

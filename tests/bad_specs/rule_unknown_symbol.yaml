@@ -1,0 +1,18 @@
+snnspec: 1
+name: rule_unknown_symbol
+rules:
+  my_rule:
+    parameters:
+      decay: 0.9
+      lr: {value: 1.0e-3, scope: synapse}
+    state:
+      x_pre: {scope: pre}
+      x_post: {scope: post}
+      E: {scope: synapse}
+    modulators:
+      M: {index: post}
+    update:
+      - x_pre = decay * x_pre + s_pre
+      - x_post = decay * x_post + s_post
+      - E = decay * E + lr * x_pre * s_post
+      - W = W + M * E_plus

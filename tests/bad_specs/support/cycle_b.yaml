@@ -1,0 +1,3 @@
+snnspec: 1
+name: cycle_b
+include: [cycle_c]

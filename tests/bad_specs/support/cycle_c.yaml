@@ -1,0 +1,3 @@
+snnspec: 1
+name: cycle_c
+include: [cycle_b]

@@ -1,0 +1,2 @@
+snnspec: 2
+name: future

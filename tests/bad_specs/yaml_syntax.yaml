@@ -1,0 +1,4 @@
+snnspec: 1
+network:
+  inputs: [obs
+  populations: {}

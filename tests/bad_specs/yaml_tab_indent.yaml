@@ -1,0 +1,3 @@
+snnspec: 1
+neurons:
+	lif: {}

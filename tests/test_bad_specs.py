@@ -1,0 +1,90 @@
+"""The corpus of invalid specs: each must fail with exactly its expected located message."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from snnspec.errors import SpecError
+from snnspec.ir.build import build_ir
+
+CORPUS = Path(__file__).parent / "bad_specs"
+
+
+def _cases() -> list[tuple[str, str]]:
+    rows = []
+    for line in (CORPUS / "expected.txt").read_text().splitlines():
+        name, message = line.split("\t", 1)
+        rows.append((name, message))
+    return rows
+
+
+CASES = _cases()
+
+
+def error_of(path: str) -> str:
+    try:
+        build_ir(path)
+    except SpecError as exc:
+        return str(exc)
+    raise AssertionError(f"{path} was accepted")
+
+
+def test_corpus_is_large_and_complete() -> None:
+    files = {p.name for p in CORPUS.glob("*.yaml")}
+    assert len(CASES) >= 30
+    assert files == {name for name, _ in CASES}, "every corpus file needs an expected message (and vice versa)"
+
+
+@pytest.mark.parametrize(("name", "message"), CASES, ids=[c[0] for c in CASES])
+def test_bad_spec_message(name: str, message: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(CORPUS)
+    got = error_of(name)
+    assert got == message
+    assert "Traceback" not in got
+
+
+def test_missing_path(tmp_path: Path) -> None:
+    msg = error_of(str(tmp_path / "nope.yaml"))
+    assert msg.endswith("nope.yaml: no such file")
+
+
+def test_directory(tmp_path: Path) -> None:
+    msg = error_of(str(tmp_path))
+    assert msg.endswith(": is a directory, not a spec file")
+
+
+def test_nul_byte(tmp_path: Path) -> None:
+    p = tmp_path / "nul.yaml"
+    p.write_bytes(b"snnspec: 1\nname: a\x00b\n")
+    assert error_of(str(p)).endswith("nul.yaml:2:8: file contains a NUL byte")
+
+
+def test_huge_file_refused_before_parsing(tmp_path: Path) -> None:
+    p = tmp_path / "huge.yaml"
+    p.write_bytes(b"snnspec: 1\n" + b"#" * (5 * 2**20))
+    assert "specs are limited to 4 MiB" in error_of(str(p))
+
+
+def test_deep_nesting(tmp_path: Path) -> None:
+    p = tmp_path / "deep.yaml"
+    p.write_text("snnspec: 1\nname: " + "[" * 200 + "]" * 200 + "\n")
+    msg = error_of(str(p))
+    assert "deeper than" in msg
+
+
+def test_several_errors_are_counted(tmp_path: Path) -> None:
+    p = tmp_path / "two.yaml"
+    p.write_text("snnspec: 1\nnam: a\ndocs: b\n")
+    msg = error_of(str(p))
+    first, more = msg.splitlines()
+    assert first.endswith("two.yaml:2:1: nam: unknown field 'nam' (did you mean 'name'?)")
+    assert more.strip() == "(and 1 more error)"
+
+
+def test_long_expression_column(tmp_path: Path) -> None:
+    """Columns point into quoted strings too."""
+    p = tmp_path / "q.yaml"
+    p.write_text('snnspec: 1\nschedules:\n  s: {expr: "exp(1/t) + bogus"}\n')
+    assert error_of(str(p)).endswith("q.yaml:3:25: schedules.s.expr: a schedule is a function of t only; unknown symbol 'bogus'")
