@@ -69,17 +69,17 @@ def build_heightfield(cfg: EnvConfig, seed: int) -> Heightfield | None:
 class QuadrupedSim:
     """N A1 robots, NumPy in and out. See the module docstring for the per-step pipeline."""
 
-    def __init__(self, num_envs: int, cfg: EnvConfig | None = None, seed: int = 0) -> None:
+    def __init__(
+        self, num_envs: int, cfg: EnvConfig | None = None, seed: int = 0, *, auto_reset: bool = True
+    ) -> None:
         self.cfg = cfg = cfg if cfg is not None else EnvConfig()
+        self.auto_reset = auto_reset
         cfg.validate()
         if num_envs < 1:
             raise ValueError("num_envs must be >= 1")
         self.num_envs = n = int(num_envs)
         self.seed = int(seed)
-        streams = np.random.SeedSequence(self.seed).spawn(4)
-        self._rng_params, self._rng_cmd, self._rng_reset, self._rng_noise = (
-            np.random.default_rng(s) for s in streams
-        )
+        self._seed_streams(self.seed)
         c = cfg.control
         self.dt = cfg.policy_dt
         self.decimation = c.decimation
@@ -124,6 +124,19 @@ class QuadrupedSim:
         self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
         self._noise = obs_mod.noise_vector(cfg.noise) if cfg.noise.enabled else None
         self.reward_terms = active_terms(cfg.rewards)
+
+    def _seed_streams(self, seed: int) -> None:
+        streams = np.random.SeedSequence(seed).spawn(4)
+        self._rng_params, self._rng_cmd, self._rng_reset, self._rng_noise = (
+            np.random.default_rng(s) for s in streams
+        )
+
+    def reseed(self, seed: int) -> None:
+        """Restart the random streams (parameters, commands, reset perturbations, noise) from ``seed``.
+        The terrain keeps the seed it was built with."""
+        self.seed = int(seed)
+        self._seed_streams(self.seed)
+        self.sampler.rng = self._rng_params
 
     # ------------------------------------------------------------------ state views
     @property
@@ -270,7 +283,7 @@ class QuadrupedSim:
         info: dict[str, Any] = {"reward_terms": terms, "time_outs": truncated.copy()}
         done_ids = np.flatnonzero(done)
         info["done_ids"] = done_ids
-        if len(done_ids):
+        if len(done_ids) and self.auto_reset:
             info["final_obs"] = self.obs.copy()
             info["final_priv"] = self.priv.copy()
             info["episode_return"] = self.episode_return.copy()
