@@ -1,0 +1,129 @@
+"""Domain randomisation: ranges, e(t), friction in the models, grid mode, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from snnspec.sim.config import EnvConfig
+from snnspec.sim.engine import QuadrupedSim
+from snnspec.sim.randomization import PRIVILEGED_DIM, PRIVILEGED_FIELDS, denormalise, normalise
+
+ALL_ON = {
+    "motor_gain": {"enabled": True, "low": 0.8, "high": 1.2},
+    "kp": {"enabled": True, "low": 12.5, "high": 37.5},
+    "kd": {"enabled": True, "low": 0.25, "high": 0.75},
+    "friction": {"enabled": True, "low": 0.1, "high": 2.75},
+}
+
+
+def test_privileged_layout() -> None:
+    assert PRIVILEGED_DIM == 4
+    assert [f[0] for f in PRIVILEGED_FIELDS] == ["motor_gain", "kp", "kd", "friction"]
+    p = np.array([[0.8, 12.5, 0.25, 0.1], [1.2, 37.5, 0.75, 2.75], [1.0, 20.0, 0.5, 1.0]])
+    e = normalise(p)
+    np.testing.assert_allclose(e[0], -1.0)
+    np.testing.assert_allclose(e[1], 1.0)
+    np.testing.assert_allclose(e[2], [0.0, -0.4, 0.0, 2 * 0.9 / 2.65 - 1], atol=1e-6)
+    np.testing.assert_allclose(denormalise(e), p, atol=1e-5)
+
+
+def test_defaults_are_nominal() -> None:
+    sim = QuadrupedSim(3, EnvConfig(), seed=0)
+    _, priv = sim.reset()
+    np.testing.assert_allclose(sim.params, [[1.0, 20.0, 0.5, 1.0]] * 3)
+    assert all(m is sim.base_model for m in sim.models)
+    np.testing.assert_allclose(priv, normalise(sim.params))
+    sim.close()
+
+
+def test_uniform_values_in_range_and_reach_e_and_models() -> None:
+    cfg = EnvConfig.from_dict({"randomization": ALL_ON})
+    sim = QuadrupedSim(64, cfg, seed=5)
+    _, priv = sim.reset()
+    p = sim.params
+    for k, (name, lo, hi) in enumerate(PRIVILEGED_FIELDS):
+        assert np.all((p[:, k] >= lo - 1e-9) & (p[:, k] <= hi + 1e-9)), name
+        assert p[:, k].std() > 0.1 * (hi - lo), name  # really spread over the range
+    np.testing.assert_allclose(priv, normalise(p))
+    assert np.all(np.abs(priv) <= 1.0 + 1e-6)
+    for i in range(64):
+        np.testing.assert_allclose(sim.models[i].geom_friction[:, 0], p[i, 3])
+    # resampled when a robot resets; e(t) follows
+    old = p[[3, 10]].copy()
+    sim.reset_idx(np.array([3, 10]))
+    assert not np.allclose(sim.params[[3, 10]], old)
+    np.testing.assert_allclose(sim.priv, normalise(sim.params))
+    sim.close()
+
+
+def test_randomisation_is_deterministic_from_the_seed() -> None:
+    cfg = EnvConfig.from_dict({"randomization": ALL_ON})
+    a, b, c = (QuadrupedSim(16, cfg, seed=s) for s in (1, 1, 2))
+    for s in (a, b, c):
+        s.reset()
+    np.testing.assert_array_equal(a.params, b.params)
+    assert not np.allclose(a.params, c.params)
+    for s in (a, b, c):
+        s.close()
+
+
+def test_each_parameter_switchable() -> None:
+    cfg = EnvConfig.from_dict({"randomization": {"kd": {"enabled": True, "low": 0.25, "high": 0.75}}})
+    sim = QuadrupedSim(16, cfg, seed=0)
+    sim.reset()
+    np.testing.assert_allclose(sim.params[:, [0, 1, 3]], [[1.0, 20.0, 1.0]] * 16)
+    assert sim.params[:, 2].std() > 0.05
+    sim.close()
+
+
+def test_grid_mode_sets_exact_values() -> None:
+    cfg = EnvConfig.from_dict({"randomization": {"mode": "grid", "grid_points": 5, "kp": {"enabled": True, "low": 12.5, "high": 37.5}}})
+    sim = QuadrupedSim(12, cfg, seed=0)
+    sim.reset()
+    grid = np.linspace(12.5, 37.5, 5)
+    np.testing.assert_allclose(sim.params[:, 1], grid[np.arange(12) % 5])
+    np.testing.assert_allclose(sim.params[:, [0, 2, 3]], [[1.0, 0.5, 1.0]] * 12)
+    sim.reset_idx(np.arange(12))  # fixed across resets
+    np.testing.assert_allclose(sim.params[:, 1], grid[np.arange(12) % 5])
+    sim.close()
+
+
+def test_grid_mode_product_of_two_parameters() -> None:
+    cfg = EnvConfig.from_dict({"randomization": {"mode": "grid", "grid_points": 3, "motor_gain": {"enabled": True, "low": 0.8, "high": 1.2}, "friction": {"enabled": True, "low": 0.1, "high": 2.75}}})
+    sim = QuadrupedSim(9, cfg, seed=0)
+    sim.reset()
+    pairs = {(round(g, 6), round(f, 6)) for g, f in sim.params[:, [0, 3]]}
+    assert len(pairs) == 9
+    sim.close()
+
+
+def test_set_parameters_exact() -> None:
+    sim = QuadrupedSim(3, EnvConfig(), seed=0)
+    sim.reset()
+    sim.set_parameters(np.array([1]), np.array([[1.1, 30.0, 0.6, 0.4]]))
+    np.testing.assert_allclose(sim.params[1], [1.1, 30.0, 0.6, 0.4])
+    np.testing.assert_allclose(sim.models[1].geom_friction[:, 0], 0.4)
+    assert sim.models[0] is sim.base_model
+    np.testing.assert_allclose(sim.priv[1], normalise(sim.params[1:2])[0])
+    sim.close()
+
+
+def test_friction_changes_the_physics() -> None:
+    """A robot pushed sideways slides farther on low friction than on high friction."""
+    base = {"noise": {"enabled": False}, "reset": {"joint_pos_scale": [1.0, 1.0], "base_lin_vel": 0.0, "base_ang_vel": 0.0}}
+    sim = QuadrupedSim(2, EnvConfig.from_dict(base), seed=0)
+    sim.reset()
+    sim.set_parameters(np.array([0, 1]), np.array([[1.0, 20.0, 0.5, 0.1], [1.0, 20.0, 0.5, 2.5]]))
+    sim.state[:, sim.layout.qvel.start + 1] = 1.5  # 1.5 m/s sideways
+    for _ in range(25):
+        sim.step(np.zeros((2, 12)))
+    slide = np.abs(sim.qpos[:, 1])
+    assert slide[0] > 1.5 * slide[1], slide
+    sim.close()
+
+
+@pytest.mark.parametrize("bad", [{"mode": "random"}, {"kp": {"low": 3.0, "high": 1.0}}])
+def test_bad_randomisation_config(bad: dict) -> None:
+    with pytest.raises(ValueError):
+        EnvConfig.from_dict({"randomization": bad})
