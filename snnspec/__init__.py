@@ -10,10 +10,11 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
-__all__ = ["SpecError", "load_spec", "build_ir", "__version__"]
+__all__ = ["SpecError", "load_spec", "build_ir", "load", "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from snnspec.errors import SpecError
+    from snnspec.api import load
     from snnspec.ir.build import build_ir
     from snnspec.spec.loader import load_spec
 
@@ -27,6 +28,10 @@ def __getattr__(name: str) -> Any:
         from snnspec.spec.loader import load_spec
 
         return load_spec
+    if name == "load":
+        from snnspec.api import load
+
+        return load
     if name == "build_ir":
         from snnspec.ir.build import build_ir
 

@@ -86,6 +86,8 @@ class SpikeDef:
     value: Node
     surrogate: str
     slope: float
+    strict: bool = False  # '>' rather than '>='
+    detach_reset: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -94,6 +96,7 @@ class SpikeDef:
             "reset": self.reset,
             "value": str(self.value),
             "surrogate": {"function": self.surrogate, "slope": self.slope},
+            "detach_reset": self.detach_reset,
         }
 
 
@@ -292,7 +295,8 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> Ne
             value = cond.right if cond.op in (">=", ">") else cond.left
         else:
             value = Num(0, 0.0)
-        spike = SpikeDef(cond, arg, variable, m.spike.reset, value, m.spike.surrogate.function, m.spike.surrogate.slope)
+        spike = SpikeDef(cond, arg, variable, m.spike.reset, value, m.spike.surrogate.function, m.spike.surrogate.slope,
+                         strict=cond.op in (">", "<"), detach_reset=m.spike.detach_reset)
         output = "spike"
         if m.output is not None and m.output != "spike":
             raise loc.error(("output",), "a spiking model emits its spikes; 'output' applies to non-spiking models")

@@ -127,7 +127,7 @@ def _message(err: dict[str, Any], root: type[BaseModel], data: Any, path: Path, 
     ctx = err.get("ctx") or {}
     if is_key:
         key = path[-1] if path else value
-        return f"'{key}' is not a valid name (use letters, digits and '_', not starting with a digit)"
+        return f"'{key}' is not a valid name (letters, digits and single '_', starting with a letter)"
     if t == "missing":
         return f"missing required field '{path[-1]}'"
     if t == "extra_forbidden":
@@ -148,7 +148,7 @@ def _message(err: dict[str, Any], root: type[BaseModel], data: Any, path: Path, 
     if t in _TYPE_WORDS and _TYPE_WORDS[t]:
         return f"expected {_TYPE_WORDS[t]}, got {kind_of(value)}"
     if t == "string_pattern_mismatch":
-        return f"{kind_of(value)} is not a valid name (use letters, digits and '_', not starting with a digit)"
+        return f"{kind_of(value)} is not a valid name (letters, digits and single '_', starting with a letter)"
     if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         word = {"greater_than": "greater than", "greater_than_equal": "at least", "less_than": "less than", "less_than_equal": "at most"}[t]
         bound = next(iter(ctx.values()), "")

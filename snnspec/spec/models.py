@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, PlainValidator, WithJsonSchema, model_validator
 
 MAX_SIZE = 2**31 - 1
-NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*$"
+NAME_PATTERN = r"^_?[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*_?$"  # no "__": generated code uses it as a separator
 
 
 def _value(v: Any) -> float | str:
@@ -116,6 +116,7 @@ class Spike(Model):
     variable: Name | None = None
     value: Value | None = None
     surrogate: Surrogate = Surrogate()
+    detach_reset: bool = Field(True, description="no gradient through the reset (snnTorch's default)")
     _short = _shorthand("condition")
 
 

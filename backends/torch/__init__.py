@@ -1,0 +1,1 @@
+"""Torch backend: generated differentiable code (surrogate gradients, BPTT through spikes and plasticity)."""

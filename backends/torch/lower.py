@@ -1,0 +1,419 @@
+"""Lower the graph IR to the Torch backend: a template context, rendered to one readable Python module.
+
+``run`` of a window splits the schedule in three (see :func:`partition`): tasks *before* the stepped group
+are evaluated time-batched (one matrix multiply over the window; neuron recurrences by a generated
+autograd Function whose backward is the symbolic adjoint), the *group* (populations behind plastic or
+delayed projections, and the plasticity itself) steps, checkpointed in segments, and the tasks *after* it
+are time-batched again.
+"""
+
+from __future__ import annotations
+
+import keyword
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+
+from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program
+from snnspec.ir.build import IR
+from snnspec.ir.nodes import PopulationNode, ProjectionEdge
+from snnspec.ir.passes import task_graph
+from snnspec.spec.check import NeuronDef, ParamDef
+
+TEMPLATES = Path(__file__).parent / "templates"
+RESERVED = {"torch", "rt", "math", "self", "P", "X", "st", "T", "k", "c", "win", "need", "ctx", "tw", "kind", "slope",
+            "strict", "I", "t", "s", "arg", "s_det", "outs", "sg"}
+RULE_SCOPE_SHAPE = {"projection": lambda e: [1, 1], "pre": lambda e: [e.pre, 1], "post": lambda e: [1, e.post],
+                    "synapse": lambda e: [e.pre, e.post]}
+
+
+def mangle(name: str) -> str:
+    """Spec symbols as Python names (keywords and the generated code's own names get a trailing '_')."""
+    return name + "_" if keyword.iskeyword(name) or name in RESERVED else name
+
+
+class TorchPrinter(Printer):
+    """Expressions as PyTorch: tensors everywhere, helpers where Python floats may meet tensors."""
+
+    _FN = {"exp": "torch.exp", "log": "torch.log", "sqrt": "torch.sqrt", "tanh": "torch.tanh",
+           "sigmoid": "torch.sigmoid", "abs": "torch.abs", "sign": "torch.sign"}
+
+    def __init__(self, keep: set[str] | None = None) -> None:
+        self.keep = keep or set()  # generated names printed as they are
+
+    def sym(self, name: str) -> str:
+        return name if name in self.keep or "__" in name else mangle(name)
+
+    def call(self, fn: str, args: list[str], nodes: tuple) -> str:
+        if fn == "__surrogate__":
+            return f"rt.surrogate_grad({args[0]}, kind, slope)"
+        if fn in self._FN:
+            return f"{self._FN[fn]}({args[0]})"
+        helper = {"min": "minimum", "max": "maximum", "clip": "clip", "where": "where"}[fn]
+        return f"rt.{helper}({', '.join(args)})"
+
+    def logic(self, op: str, a: str, b: str) -> str:
+        return f"rt.{'land' if op == 'and' else 'lor'}({a}, {b})"
+
+    def lnot(self, a: str) -> str:
+        return f"rt.lnot({a})"
+
+
+# ----------------------------------------------------------------------------------------- neurons
+def neuron_context(model: NeuronDef, learnable: set[str]) -> dict[str, Any]:
+    prog: NeuronProgram = neuron_program(model, learnable=learnable)
+    pr = TorchPrinter(keep={"I", "t", "s", "arg", "s_det"})
+    fwd = []
+    for a in prog.forward:
+        if a.kind == "spike":
+            fwd.append({"target": "s", "kind": "spike"})
+        else:
+            fwd.append({"target": a.target, "code": pr(a.expr), "kind": a.kind})
+    uses_s_det = any(a.kind == "reset" and "s_det" in {s.name for s in a.expr.symbols()} for a in prog.forward)
+    adj = [{"target": a.target, "code": pr(a.expr)} for a in prog.adjoint]
+    # bars that the adjoint never assigns are zero (e.g. a variable no later equation reads)
+    assigned = {a.target for a in prog.adjoint}
+    start_bars = [(v, f"{prog.start[v]}_bar" if f"{prog.start[v]}_bar" in assigned else None) for v in prog.state]
+    param_bars = [(p, f"{p}_bar" if f"{p}_bar" in assigned else None) for p in prog.params]
+    seeds: dict[str, list[str]] = {prog.out: ["g_out[k]"]}
+    for v in prog.state:
+        seeds.setdefault(prog.final[v], []).append(f"b_{prog.start[v]}")
+    return {
+        "name": model.name,
+        "seeds": list(seeds.items()),
+        "doc": model.doc.strip().replace("\n", " "),
+        "equations": [e.text for e in model.update],
+        "params": [mangle(p) for p in prog.params],
+        "raw_params": prog.params,
+        "state": prog.state,
+        "start": [prog.start[v] for v in prog.state],
+        "final": [prog.final[v] for v in prog.state],
+        "out": prog.out,
+        "spiking": model.spiking,
+        "strict": bool(model.spike.strict) if model.spike else False,
+        "forward": fwd,
+        "uses_s_det": uses_s_det,
+        "adjoint": adj,
+        "start_bars": start_bars,
+        "param_bars": param_bars,
+        "input_bar": "I_bar" if "I_bar" in assigned else None,
+        "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
+    }
+
+
+def rule_context(e: ProjectionEdge) -> dict[str, Any]:
+    assert e.rule is not None
+    prog: RuleProgram = rule_program(e.rule)
+    pr = TorchPrinter(keep={"s_pre", "s_post", "t"})
+    return {
+        "name": e.rule.name,
+        "doc": e.rule.doc.strip().replace("\n", " "),
+        "start": [prog.start[v] for v in e.rule.state] + ["W__0"],
+        "state": list(e.rule.state),
+        "modulators": [mangle(m) for m in e.rule.modulators],
+        "params": [mangle(p) for p in e.rule.params],
+        "forward": [{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in prog.forward],
+        "final": [prog.final[v] for v in e.rule.state] + [prog.weight],
+        "equations": [q.eq.text for q in e.rule.update],
+    }
+
+
+# ------------------------------------------------------------------------------------- partition
+def partition(ir: IR) -> tuple[list[str], list[str], list[str]]:
+    """Split the schedule's tasks into (before, group, after): the group holds every population with a
+    plastic or delayed input, every plasticity task, sources of delayed projections, and whatever lies on
+    a path between two of them."""
+    tg = task_graph(ir)
+    order = [(f"{s['op']}:{s.get('name') or s.get('projection')}") for s in ir.schedule if s["op"] != "store_delayed"]
+    stepped: set[str] = set()
+    for e in ir.projections():
+        if e.plastic:
+            stepped |= {f"population:{e.target}", f"plasticity:{e.name}"}
+        if e.delay:
+            stepped.add(f"population:{e.target}")
+            kind = ir.node(e.source).kind
+            if kind in ("population", "module"):
+                stepped.add(f"{kind}:{e.source}")
+    changed = True
+    while changed and stepped:
+        changed = False
+        for n in tg.nodes:
+            if n in stepped:
+                continue
+            if nx.ancestors(tg, n) & stepped and nx.descendants(tg, n) & stepped:
+                stepped.add(n)
+                changed = True
+    after = {n for s in stepped for n in nx.descendants(tg, s)} - stepped
+    before = [n for n in order if n not in stepped and n not in after]
+    return before, [n for n in order if n in stepped], [n for n in order if n in after]
+
+
+# ------------------------------------------------------------------------------------------ network
+@dataclass
+class _Net:
+    ir: IR
+    lines_before: list[str] = field(default_factory=list)
+    lines_after: list[str] = field(default_factory=list)
+    body: list[str] = field(default_factory=list)
+    carry: list[str] = field(default_factory=list)  # state keys carried through the group
+    win: list[str] = field(default_factory=list)  # window tensors the group reads
+    group_outs: list[str] = field(default_factory=list)  # nodes whose per-step values leave the group
+    tensors: list[dict[str, Any]] = field(default_factory=list)
+    state: list[dict[str, Any]] = field(default_factory=list)
+    masks: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def _param_tensor(name: str, p: ParamDef, shape: list[int], fan_in: int = 1) -> dict[str, Any]:
+    d: dict[str, Any] = {"name": name, "shape": shape, "learnable": p.learnable, "fan_in": fan_in}
+    if p.init is not None:
+        d["init"] = p.init.to_dict()
+    else:
+        d["value"] = p.value
+    return d
+
+
+def lower(ir: IR) -> dict[str, Any]:
+    """The template context of the whole generated module."""
+    net = _Net(ir)
+    g = ir.graph
+    pops = {p.name: p for p in ir.nodes("population")}
+    projs = ir.projections()
+    # tensors (parameters and constants) and state
+    for p in pops.values():
+        for pname, pd in p.params.items():
+            net.tensors.append(_param_tensor(f"{p.name}__{pname}", pd, [p.size] if pd.scope == "neuron" else []))
+        for v, vd in p.model.state.items():
+            net.state.append({"name": f"{p.name}__{v}", "shape": [p.size], "init": vd.init})
+    synapse_state: list[str] = []
+    for e in projs:
+        w = {"name": f"{e.name}__W", "shape": [e.pre, e.post], "learnable": e.learnable, "init": e.weight.to_dict(), "fan_in": e.pre}
+        if e.density < 1.0:
+            w["mask"] = True
+            net.masks[w["name"]] = {"p": e.density, "seed": e.mask_seed or 0}
+        net.tensors.append(w)
+        if e.bias:
+            net.tensors.append({"name": f"{e.name}__b", "shape": [e.post], "learnable": e.learnable,
+                                "init": {"dist": "kaiming_uniform", "scale": 1.0}, "fan_in": e.pre})
+        if e.delay:
+            net.state.append({"name": f"{e.name}__delay", "shape": [e.pre], "init": 0.0})
+        if e.rule is not None:
+            for pname, pd in e.rule_params.items():
+                net.tensors.append(_param_tensor(f"{e.name}__{pname}", pd, RULE_SCOPE_SHAPE[pd.scope](e), fan_in=e.pre))
+            for v, vd in e.rule.state.items():
+                net.state.append({"name": f"{e.name}__{v}", "shape": RULE_SCOPE_SHAPE[vd.scope](e), "init": vd.init})
+                if vd.scope == "synapse":
+                    synapse_state.append(f"{e.name}__{v}")
+            net.state.append({"name": f"{e.name}__dW", "shape": [e.pre, e.post], "init": 0.0})
+            synapse_state.append(f"{e.name}__dW")
+    net.state.append({"name": "t", "shape": [], "init": 0.0})
+
+    before, group, after = partition(ir)
+    in_group = {t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")}
+    group_set = set(group)
+    routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
+    essential = _essential_modules(ir)
+
+    def window_of(node: str) -> str:
+        kind = ir.node(node).kind
+        if kind == "input":
+            inp = ir.node(node)
+            return f'X["{node}"]' + (".flatten(-2)" if inp.history > 1 else "")
+        return ("Y_" if kind == "population" else "O_") + node
+
+    def local_of(node: str) -> str:
+        """The per-step value of ``node`` inside the group."""
+        kind = ir.node(node).kind
+        if node in in_group:
+            return ("y_" if kind == "population" else "o_") + node
+        w = window_of(node)
+        if w not in net.win:
+            net.win.append(w)
+        return f"w_{_ident(w)}[k]"
+
+    def module_line(name: str, batched: bool) -> str:
+        m = ir.node(name)
+        if m.module == "constant":
+            like = 'tw.unsqueeze(-1)' if batched else "t.unsqueeze(-1)"
+            expr = f'self.mods["{name}"]({like})'
+        else:
+            srcs = [window_of(s) if batched else local_of(s) for s in m.sources]
+            if m.module == "conv_history":
+                srcs = [f'X["{m.sources[0]}"]' if batched else local_of(m.sources[0]).replace(".flatten(-2)", "")]
+            inner = srcs[0] if len(srcs) == 1 else f"torch.cat([{', '.join(srcs)}], -1)"
+            expr = f'self.mods["{name}"]({inner})'
+        target = f"O_{name}" if batched else f"o_{name}"
+        if not batched or name in essential:
+            return f"{target} = {expr}"
+        return f'{target} = {expr} if "{name}" in need else None'
+
+    def current_terms(pop: PopulationNode, batched: bool) -> list[str]:
+        terms = []
+        for e in projs:
+            if e.target != pop.name:
+                continue
+            W = f'P["{e.name}__W"]'
+            b = f' + P["{e.name}__b"]' if e.bias else ""
+            if e.delay:
+                terms.append(f"{e.name}__delay @ {W}{b}")
+            elif e.plastic:
+                terms.append(f"torch.bmm({local_of(e.source)}.unsqueeze(1), W_{e.name}).squeeze(1){b}")
+            else:
+                src = window_of(e.source) if batched else local_of(e.source)
+                terms.append(f"{src} @ {W}{b}")
+        return terms
+
+    def pop_call(pop: PopulationNode, current: str, batched: bool) -> list[str]:
+        model = pop.model.name
+        params = ", ".join(f'P["{pop.name}__{p}"]' for p in pop.model.params)
+        state = [f"{pop.name}__{v}" for v in pop.model.state]
+        if batched:
+            st_in = ", ".join(f'st["{s}"]' for s in state)
+            outs = ", ".join(f'st["{s}"]' for s in state)
+            return [f'Y_{pop.name}, {outs} = neuron_{model}_window.apply({current}, tw, self.sg("{model}"), {st_in}{", " if params else ""}{params})']
+        outs = ", ".join(state)
+        return [f'y_{pop.name}, {outs} = neuron_{model}_step({current}, t.unsqueeze(-1), *self.sg("{model}"), {", ".join(state)}{", " if params else ""}{params})']
+
+    def batched_task(task: str, out: list[str]) -> None:
+        kind, name = task.split(":", 1)
+        if kind == "module":
+            out.append(f"# module {name} ({ir.node(name).module}), over the whole window")
+            out.append(module_line(name, batched=True))
+            return
+        pop = pops[name]
+        out.append(f"# population {name}: {pop.model.name} x {pop.size}, time-batched")
+        terms = current_terms(pop, batched=True)
+        out.append(f"I_{name} = " + " + ".join(terms))
+        out.extend(pop_call(pop, f"I_{name}", batched=True))
+
+    for task in before:
+        batched_task(task, net.lines_before)
+
+    # the stepped group
+    if group:
+        body = net.body
+        for task in group:
+            kind, name = task.split(":", 1)
+            if kind == "module":
+                body.append(f"# module {name}")
+                body.append(module_line(name, batched=False))
+            elif kind == "population":
+                pop = pops[name]
+                body.append(f"# population {name}: {pop.model.name} x {pop.size}")
+                for e in projs:
+                    if e.target == name and e.plastic:
+                        body.append(f'W_{e.name} = P["{e.name}__W"] + {e.name}__dW')
+                        if e.density < 1.0:
+                            body.append(f'W_{e.name} = W_{e.name} * self.{e.name}__W__mask')
+                terms = current_terms(pop, batched=False)
+                body.append(f"I_{name} = " + " + ".join(terms))
+                body.extend(pop_call(pop, f"I_{name}", batched=False))
+                for v in pop.model.state:
+                    net.carry.append(f"{name}__{v}")
+            else:
+                e = next(x for x in projs if x.name == name)
+                assert e.rule is not None
+                body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
+                args = [f"{e.name}__{v}" for v in e.rule.state] + [f"W_{e.name}"]
+                src = local_of(e.source)
+                kw = [f"s_pre={src}.unsqueeze(-1)", f"s_post=y_{e.target}.unsqueeze(-2)", "t=t.view(-1, 1, 1)"]
+                for m, index in e.rule.modulators.items():
+                    r = routes[f"{e.name}.{m}"]
+                    mod = local_of(r.source)
+                    sl = f"{mod}[:, {r.lo}:{r.hi}]"
+                    shaped = {"pre": f"{sl}.unsqueeze(-1)", "post": f"{sl}.unsqueeze(-2)", "projection": f"{sl}.unsqueeze(-1)",
+                              "synapse": f"{sl}.reshape(-1, {e.pre}, {e.post})"}[index]
+                    kw.append(f"{mangle(m)}={shaped}")
+                kw += [f'{mangle(p)}=P["{e.name}__{p}"]' for p in e.rule.params]
+                outs = [f"{e.name}__{v}" for v in e.rule.state] + [f"W_new_{e.name}"]
+                body.append(f"{', '.join(outs)} = rule_{e.rule.name}({', '.join(args)}, {', '.join(kw)})")
+                body.append(f'{e.name}__dW = W_new_{e.name} - P["{e.name}__W"]')
+                net.carry += [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
+        for e in projs:
+            if e.delay:
+                body.append(f"{e.name}__delay = {local_of(e.source)}")
+                net.carry.append(f"{e.name}__delay")
+        net.carry = list(dict.fromkeys(net.carry))
+        # per-step values needed after the group
+        later = {s for task in after for s in _task_sources(ir, task)} | {o["node"] for o in g.graph["outputs"].values()}
+        net.group_outs = [n for n in in_group if n in later]
+    for task in after:
+        batched_task(task, net.lines_after)
+
+    outputs = {name: window_of(o["node"]) for name, o in g.graph["outputs"].items()}
+    neurons_used = {p.model.name: p.model for p in pops.values()}
+    learnable = {m: {k for k, pd in next(p for p in pops.values() if p.model.name == m).params.items() if pd.learnable}
+                 for m in neurons_used}
+    rules = {e.rule.name: rule_context(e) for e in projs if e.rule is not None}
+    modules_meta = {m.name: m.to_dict() for m in ir.nodes("module")}
+    needed_inputs = sorted({s for m in ir.nodes("module") for s in m.sources if ir.node(s).kind == "input"} |
+                           {e.source for e in projs if ir.node(e.source).kind == "input"} |
+                           {d["ir"].source for _, _, d in g.edges(data=True) if d["ir"].kind == "route" and ir.node(d["ir"].source).kind == "input"})
+    meta = {
+        "name": ir.name,
+        "tensors": net.tensors,
+        "masks": net.masks,
+        "modules": modules_meta,
+        "state": net.state,
+        "inputs": {i.name: {"size": i.size, "history": i.history} for i in ir.nodes("input")},
+        "needed_inputs": needed_inputs,
+        "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
+        "synapse_state": synapse_state,
+        "surrogates": {m: list(neuron_context(d, set())["surrogate"]) for m, d in neurons_used.items()},
+    }
+    return {
+        "name": ir.name,
+        "neurons": [neuron_context(d, learnable[m]) for m, d in neurons_used.items()],
+        "rules": list(rules.values()),
+        "meta": meta,
+        "before": net.lines_before,
+        "after": net.lines_after,
+        "body": net.body,
+        "carry": net.carry,
+        "win": net.win,
+        "win_names": [f"w_{_ident(w)}" for w in net.win],
+        "group_outs": net.group_outs,
+        "group_out_locals": [("y_" if ir.node(n).kind == "population" else "o_") + n for n in net.group_outs],
+        "group_out_windows": [window_of(n) for n in net.group_outs],
+        "outputs": outputs,
+        "schedule": [f"{s['op']} {s.get('name') or s.get('projection') or ''}".strip() for s in ir.schedule],
+        "partition": {"before": before, "group": group, "after": after},
+        "files": ir.spec.files,
+    }
+
+
+def _ident(expr: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in expr).strip("_").replace("__", "_")
+
+
+def _task_sources(ir: IR, task: str) -> set[str]:
+    kind, name = task.split(":", 1)
+    if kind == "module":
+        return set(ir.node(name).sources)
+    if kind == "population":
+        return {e.source for e in ir.projections() if e.target == name}
+    return set()
+
+
+def _essential_modules(ir: IR) -> set[str]:
+    """Modules whose output the dynamics need (they feed a population or a modulator), not just an output."""
+    g = ir.graph
+    out = set()
+    for m in ir.nodes("module"):
+        for d in nx.descendants(g, m.name):
+            if ir.node(d).kind in ("population", "modulator"):
+                out.add(m.name)
+                break
+    return out
+
+
+def generate(ir: IR, digest: str = "") -> str:
+    """The generated module's source text."""
+    import pprint
+
+    from snnspec import __version__
+
+    ctx = lower(ir)
+    meta_text = pprint.pformat(ctx.pop("meta"), indent=1, width=110, sort_dicts=False)
+    return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)

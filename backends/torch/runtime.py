@@ -1,0 +1,359 @@
+"""Runtime of the generated Torch code: surrogate spikes, broadcasting helpers and the model API.
+
+Generated modules subclass :class:`Runtime` and implement ``_run`` (a window of T steps); ``step`` is a
+window of one. State is a flat ``dict[str, Tensor]``: per neuron ``[B, N]``; per rule scope
+``pre [B, pre, 1]``, ``post [B, 1, post]``, ``synapse [B, pre, post]``, ``projection [B, 1, 1]``, so the
+rule equations broadcast without reshapes; the plastic weights are stored as ``W0 + dW`` with the
+per-sample deviation ``dW`` in the state (gradients reach the learned ``W0`` through every step).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+import torch
+from torch import nn
+from torch.utils.checkpoint import checkpoint
+
+Tensor = torch.Tensor
+
+# ------------------------------------------------------------------------------------- surrogates
+def surrogate_grad(x: Tensor, kind: str, slope: float) -> Tensor:
+    """σ'(x), the pseudo-derivative of the spike step H(x)."""
+    if kind in ("fast_sigmoid", "superspike"):  # SuperSpike's is the fast sigmoid's derivative
+        return 1.0 / (slope * x.abs() + 1.0) ** 2
+    if kind == "atan":
+        return (slope / 2.0) / (1.0 + (math.pi / 2.0 * slope * x) ** 2)
+    if kind == "sigmoid" or kind == "smooth":
+        sg = torch.sigmoid(slope * x)
+        return slope * sg * (1.0 - sg)
+    if kind == "triangle":
+        return torch.clamp(1.0 - slope * x.abs(), min=0.0) * slope
+    if kind == "straight_through":
+        return torch.ones_like(x)
+    raise ValueError(f"unknown surrogate {kind!r}")
+
+
+def heaviside(x: Tensor, strict: bool, kind: str, slope: float) -> Tensor:
+    """The forward spike: H(x) (x > 0 when strict); in ``smooth`` mode the sigmoid itself."""
+    if kind == "smooth":
+        return torch.sigmoid(slope * x)
+    return (x > 0).to(x.dtype) if strict else (x >= 0).to(x.dtype)
+
+
+class SpikeFn(torch.autograd.Function):
+    """s = H(x) forward, σ'(x) backward."""
+
+    @staticmethod
+    def forward(ctx: Any, x: Tensor, kind: str, slope: float, strict: bool) -> Tensor:
+        ctx.save_for_backward(x)
+        ctx.kind, ctx.slope = kind, slope
+        return heaviside(x, strict, kind, slope)
+
+    @staticmethod
+    def backward(ctx: Any, g: Tensor):
+        (x,) = ctx.saved_tensors
+        return g * surrogate_grad(x, ctx.kind, ctx.slope), None, None, None
+
+
+def spike(x: Tensor, kind: str, slope: float, strict: bool = False) -> Tensor:
+    if kind == "smooth":
+        return torch.sigmoid(slope * x)
+    return SpikeFn.apply(x, kind, slope, strict)
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def _t(x: Any, like: Tensor) -> Tensor:
+    return x if isinstance(x, Tensor) else torch.as_tensor(x, dtype=like.dtype, device=like.device)
+
+
+def _like(*xs: Any) -> Tensor:
+    return next(x for x in xs if isinstance(x, Tensor))
+
+
+def minimum(a: Any, b: Any) -> Tensor:
+    ref = _like(a, b)
+    return torch.minimum(_t(a, ref), _t(b, ref))
+
+
+def maximum(a: Any, b: Any) -> Tensor:
+    ref = _like(a, b)
+    return torch.maximum(_t(a, ref), _t(b, ref))
+
+
+def clip(x: Any, lo: Any, hi: Any) -> Tensor:
+    return minimum(maximum(x, lo), hi)
+
+
+def where(c: Any, a: Any, b: Any) -> Tensor:
+    ref = _like(c, a, b)
+    cond = _t(c, ref)
+    cond = cond if cond.dtype == torch.bool else cond != 0
+    return torch.where(cond, _t(a, ref), _t(b, ref))
+
+
+def land(a: Any, b: Any) -> Tensor:
+    ref = _like(a, b)
+    return (_t(a, ref) != 0) & (_t(b, ref) != 0)
+
+
+def lor(a: Any, b: Any) -> Tensor:
+    ref = _like(a, b)
+    return (_t(a, ref) != 0) | (_t(b, ref) != 0)
+
+
+def lnot(a: Tensor) -> Tensor:
+    return a == 0
+
+
+def sum_to(g: Tensor, shape: torch.Size) -> Tensor:
+    """Sum a broadcast gradient back to ``shape`` (the adjoint of broadcasting)."""
+    if g.shape == shape:
+        return g
+    lead = g.dim() - len(shape)
+    if lead:
+        g = g.sum(dim=tuple(range(lead)))
+    dims = tuple(i for i, n in enumerate(shape) if n == 1 and g.shape[i] != 1)
+    return g.sum(dim=dims, keepdim=True) if dims else g
+
+
+ACTIVATIONS = {
+    "identity": nn.Identity,
+    "relu": nn.ReLU,
+    "elu": nn.ELU,
+    "tanh": nn.Tanh,
+    "sigmoid": nn.Sigmoid,
+    "leaky_relu": nn.LeakyReLU,
+    "softplus": nn.Softplus,
+}
+
+
+def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: torch.Generator, fan_in: int = 1) -> Tensor:
+    """A tensor drawn from an IR init (``{"dist": ..., args, "scale"}``)."""
+    dist, scale = init["dist"], float(init.get("scale", 1.0))
+    if dist == "constant":
+        out = torch.full(shape, float(init["value"]))
+    elif dist == "uniform":
+        out = torch.empty(shape).uniform_(float(init["low"]), float(init["high"]), generator=gen)
+    elif dist == "normal":
+        out = torch.empty(shape).normal_(float(init["mean"]), float(init["std"]), generator=gen)
+    elif dist == "kaiming_uniform":
+        bound = float(init.get("gain", 1.0)) / math.sqrt(max(fan_in, 1))
+        out = torch.empty(shape).uniform_(-bound, bound, generator=gen)
+    else:  # pragma: no cover - validated by the spec language
+        raise ValueError(dist)
+    return out * scale
+
+
+# ---------------------------------------------------------------------------------------- modules
+class MLP(nn.Module):
+    def __init__(self, layers: list[list[int]], activation: str, output_activation: str, gen: torch.Generator) -> None:
+        super().__init__()
+        mods: list[nn.Module] = []
+        for i, (a, b) in enumerate(layers):
+            lin = nn.Linear(a, b)
+            with torch.no_grad():
+                bound = 1.0 / math.sqrt(a)
+                lin.weight.uniform_(-bound, bound, generator=gen)
+                lin.bias.uniform_(-bound, bound, generator=gen)
+            mods.append(lin)
+            mods.append(ACTIVATIONS[activation if i < len(layers) - 1 else output_activation]())
+        self.net = nn.Sequential(*mods)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.net(x)
+
+
+class ConvHistory(nn.Module):
+    """Per-step linear embedding, 1-D convolutions over the window, a linear head (RMA's adaptation module)."""
+
+    def __init__(self, meta: Mapping[str, Any], gen: torch.Generator) -> None:
+        super().__init__()
+        act = ACTIVATIONS[meta["activation"]]
+        (a, b) = meta["layers"][0]
+        self.embed = nn.Sequential(nn.Linear(a, b), act())
+        convs: list[nn.Module] = []
+        for c in meta["convs"]:
+            convs += [nn.Conv1d(c["in"], c["out"], c["kernel"], c["stride"]), act()]
+        self.convs = nn.Sequential(*convs)
+        (a, b) = meta["layers"][-1]
+        self.head = nn.Sequential(nn.Linear(a, b), ACTIVATIONS[meta["output_activation"]]())
+        with torch.no_grad():
+            for p in self.parameters():
+                fan = p.shape[1] * (p.shape[2] if p.dim() == 3 else 1) if p.dim() > 1 else p.shape[0]
+                bound = 1.0 / math.sqrt(fan)
+                p.uniform_(-bound, bound, generator=gen)
+
+    def forward(self, x: Tensor) -> Tensor:  # x: [..., H, F]
+        lead = x.shape[:-2]
+        h = self.embed(x.reshape(-1, *x.shape[-2:]))  # [N, H, E]
+        h = self.convs(h.transpose(1, 2))  # [N, C, L]
+        return self.head(h.flatten(1)).reshape(*lead, -1)
+
+
+class Constant(nn.Module):
+    def __init__(self, meta: Mapping[str, Any], gen: torch.Generator) -> None:
+        super().__init__()
+        self.value = nn.Parameter(draw(meta["init"], (meta["size"],), gen))
+        self.act = ACTIVATIONS[meta["output_activation"]]()
+
+    def forward(self, like: Tensor) -> Tensor:  # like: any tensor [..., *] giving the leading shape
+        return self.act(self.value).expand(*like.shape[:-1], -1)
+
+
+# ---------------------------------------------------------------------------------------- runtime
+class _Inputs(dict):
+    """The inputs of a window; a missing one is named in the error."""
+
+    def __init__(self, data: Mapping[str, Tensor], known: Mapping[str, Any]) -> None:
+        super().__init__(data)
+        self.known = known
+
+    def __missing__(self, key: str) -> Tensor:
+        raise KeyError(f"missing input '{key}' (size {self.known[key]['size']}); this network reads {list(self.known)}")
+
+
+class Runtime(nn.Module):
+    """The model API every generated network shares.
+
+    ``init_state(B)``, ``step(inputs, state)``, ``run(window, state)``, ``reset_rows(state, done)``,
+    ``detach_state(state)``, ``trace_penalty(state)``. Inputs are dicts by input name: ``[B, size]`` for
+    a step, ``[T, B, size]`` for a window (``[..., history, size]`` for windowed inputs)."""
+
+    META: dict[str, Any] = {}
+    checkpoint_steps: int = 5
+
+    def __init__(self, device: str | torch.device = "cpu", dtype: torch.dtype = torch.float32, seed: int = 0,
+                 surrogate: str | None = None) -> None:
+        super().__init__()
+        meta = self.META
+        self.surrogate_override = surrogate  # "smooth": sigmoid forward everywhere (for gradient checks)
+        gen = torch.Generator().manual_seed(seed)
+        self.params = nn.ParameterDict()
+        self._buffers_names: list[str] = []
+        self.masks: dict[str, str] = {}
+        for t in meta["tensors"]:
+            value = draw(t["init"], tuple(t["shape"]), gen, t.get("fan_in", 1)) if "init" in t else torch.full(tuple(t["shape"]), float(t["value"]))
+            if t.get("mask"):
+                m = meta["masks"][t["name"]]
+                mg = torch.Generator().manual_seed(m["seed"])
+                mask = (torch.rand(tuple(t["shape"]), generator=mg) < m["p"]).to(value.dtype)
+                self.register_buffer(t["name"] + "__mask", mask)
+                value = value * mask
+            if t["learnable"]:
+                self.params[t["name"]] = nn.Parameter(value)
+            else:
+                self.register_buffer(t["name"], value)
+                self._buffers_names.append(t["name"])
+        self.mods = nn.ModuleDict()
+        for name, m in meta["modules"].items():
+            if m["module"] == "mlp":
+                self.mods[name] = MLP(m["layers"], m["activation"], m["output_activation"], gen)
+            elif m["module"] == "conv_history":
+                self.mods[name] = ConvHistory(m, gen)
+            else:
+                self.mods[name] = Constant(m, gen)
+        self.to(device=device, dtype=dtype)
+
+    # -- parameters ---------------------------------------------------------------------------
+    def tensors(self) -> dict[str, Tensor]:
+        """Every parameter and constant by its generated name (weights masked where sparse)."""
+        out: dict[str, Tensor] = {n: getattr(self, n) for n in self._buffers_names}
+        for n, p in self.params.items():
+            out[n] = p * getattr(self, n + "__mask") if n + "__mask" in self._buffers else p
+        return out
+
+    @property
+    def device(self) -> torch.device:
+        return next(iter(self.buffers()), next(iter(self.parameters()))).device
+
+    @property
+    def input_sizes(self) -> dict[str, int]:
+        return {k: v["size"] for k, v in self.META["inputs"].items()}
+
+    @property
+    def output_names(self) -> list[str]:
+        return list(self.META["outputs"])
+
+    # -- state --------------------------------------------------------------------------------
+    def init_state(self, batch: int) -> dict[str, Tensor]:
+        """The state of ``batch`` fresh samples (step counter 0: the first step is t = 1)."""
+        dev, dt = self.device, next(iter(self.buffers())).dtype if len(self._buffers_names) else torch.float32
+        st: dict[str, Tensor] = {}
+        for s in self.META["state"]:
+            st[s["name"]] = torch.full((batch, *s["shape"]), float(s["init"]), device=dev, dtype=dt)
+        return st
+
+    def reset_rows(self, state: Mapping[str, Tensor], done: Tensor) -> dict[str, Tensor]:
+        """Reset the rows where ``done`` (bool ``[B]``) to the initial state; other rows are untouched."""
+        fresh = self.init_state(done.shape[0])
+        out = {}
+        for k, v in state.items():
+            mask = done.view(-1, *([1] * (v.dim() - 1))).to(torch.bool)
+            out[k] = torch.where(mask, fresh[k], v)
+        return out
+
+    @staticmethod
+    def detach_state(state: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        """Cut the graph (truncated BPTT): the same values, no history."""
+        return {k: v.detach() for k, v in state.items()}
+
+    def trace_penalty(self, state: Mapping[str, Tensor]) -> Tensor:
+        """The synaptic trace penalty: mean square of every per-synapse rule state and plastic deviation dW,
+        averaged over samples and summed over plastic projections (scale it by the spec's coefficient)."""
+        terms = [state[k].pow(2).mean() for k in self.META["synapse_state"]]
+        return torch.stack(terms).sum() if terms else torch.zeros((), device=self.device)
+
+    # -- running --------------------------------------------------------------------------------
+    def run(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
+            ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        """Run a window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state."""
+        need = set(self.output_names if outputs is None else outputs)
+        unknown = need - set(self.output_names)
+        if unknown:
+            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
+        if not inputs:
+            raise ValueError(f"no inputs given; this network reads {list(self.META['inputs'])}")
+        T = next(iter(inputs.values())).shape[0]
+        inputs = _Inputs(inputs, self.META["inputs"])
+        nodes = {self.META["outputs"][n] for n in need}
+        out, st = self._run(self.tensors(), inputs, dict(state), T, nodes)
+        return {k: v for k, v in out.items() if k in need}, st
+
+    def step(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
+             ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        """One step: ``inputs[name]`` is ``[B, ...]``; returns outputs ``[B, size]`` and the new state."""
+        out, st = self.run({k: v.unsqueeze(0) for k, v in inputs.items()}, state, outputs)
+        return {k: v[0] for k, v in out.items()}, st
+
+    def _loop(self, body: Any, T: int, carry: tuple[Tensor, ...], win: tuple[Tensor, ...]) -> tuple[tuple[Tensor, ...], list[Tensor]]:
+        """Step ``body(k, carry, win) -> (carry, outs)`` over the window, checkpointing segments under autograd
+        so backpropagation through the plastic weights keeps only the segment boundaries."""
+        seg = self.checkpoint_steps if (torch.is_grad_enabled() and self.checkpoint_steps) else T
+
+        def segment(k0: int, k1: int, *flat: Tensor):
+            c = flat
+            outs: list[list[Tensor]] = []
+            for k in range(k0, k1):
+                c, o = body(k, c, win)
+                outs.append(o)
+            stacked = [torch.stack(col) for col in zip(*outs)] if outs and outs[0] else []
+            return (*c, *stacked)
+
+        pieces: list[list[Tensor]] = []
+        n = len(carry)
+        for k0 in range(0, T, seg):
+            k1 = min(T, k0 + seg)
+            if seg < T:
+                res = checkpoint(segment, k0, k1, *carry, use_reentrant=False)
+            else:
+                res = segment(k0, k1, *carry)
+            carry = tuple(res[:n])
+            pieces.append(list(res[n:]))
+        outs = [torch.cat(col) for col in zip(*pieces)] if pieces and pieces[0] else []
+        return carry, outs
+
+    def _run(self, P: dict[str, Tensor], X: Mapping[str, Tensor], st: dict[str, Tensor], T: int, need: set[str]
+             ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:  # pragma: no cover - generated
+        raise NotImplementedError

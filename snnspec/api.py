@@ -1,0 +1,92 @@
+"""``snnspec.load``: spec in, a ready model of a backend out (generated code cached by a hash of the spec)."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from snnspec.ir.build import IR, build_ir
+
+BACKENDS = ("torch",)
+
+
+def cache_dir() -> Path:
+    """Where generated modules are cached: ``$SNNSPEC_CACHE`` or ``~/.cache/snnspec``."""
+    return Path(os.environ.get("SNNSPEC_CACHE") or Path.home() / ".cache" / "snnspec")
+
+
+def _backend(name: str):
+    if name == "torch":
+        from snnspec.backends.torch import lower
+
+        return lower
+    raise ValueError(f"unknown backend {name!r}; available: {', '.join(BACKENDS)}")
+
+
+def digest(ir: IR, backend: str) -> str:
+    """Hash of the resolved IR, the backend's templates and the compiler version."""
+    from snnspec import __version__
+    from snnspec.codegen import spec_hash
+    from snnspec.ir.export import to_json_dict
+
+    mod = _backend(backend)
+    h = hashlib.sha256()
+    for p in sorted(Path(mod.TEMPLATES).glob("*.j2")) + [Path(mod.__file__)]:
+        h.update(p.read_bytes())
+    data = to_json_dict(ir)
+    data["graph"].pop("files", None)
+    return spec_hash(data, backend, {"templates": h.hexdigest()}, __version__)
+
+
+def generate_code(ir: IR, backend: str = "torch") -> tuple[str, str]:
+    """(source text, digest) of ``ir`` for ``backend``."""
+    d = digest(ir, backend)
+    return _backend(backend).generate(ir, digest=d), d
+
+
+def _import(path: Path, name: str) -> Any:
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def load_module(ir: IR, backend: str = "torch") -> Any:
+    """Generate (or reuse from the cache) and import the module of ``ir``."""
+    source, d = generate_code(ir, backend)
+    folder = cache_dir() / backend
+    path = folder / f"{ir.name}_{d}.py"
+    if not path.exists() or path.read_text() != source:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".gen-", suffix=".py")
+        with os.fdopen(fd, "w") as f:
+            f.write(source)
+        os.replace(tmp, path)
+    return _import(path, f"snnspec_generated_{backend}_{ir.name}_{d}")
+
+
+def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any = "cpu", seed: int = 0, **options: Any) -> Any:
+    """Compile ``spec`` for ``backend`` and build the model.
+
+    Torch options: ``dtype`` (default float32), ``surrogate`` (override every model's surrogate, e.g.
+    ``"smooth"`` to run the sigmoid forward for gradient checks), ``checkpoint_steps`` (segment length of the
+    checkpointed plastic loop; 0 keeps the whole graph)."""
+    ir = spec if isinstance(spec, IR) else build_ir(spec)
+    module = load_module(ir, backend)
+    import torch
+
+    ckpt = options.pop("checkpoint_steps", None)
+    model = module.Network(device=device, dtype=options.pop("dtype", torch.float32), seed=seed, surrogate=options.pop("surrogate", None))
+    if options:
+        raise TypeError(f"unknown options {sorted(options)}")
+    if ckpt is not None:
+        model.checkpoint_steps = int(ckpt)
+    model.ir = ir
+    return model

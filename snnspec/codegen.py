@@ -1,0 +1,251 @@
+"""Backend-independent lowering to straight-line programs, and the one Jinja2 environment.
+
+A neuron model's step becomes an SSA program (every assignment a fresh name), which each backend prints
+with its own :class:`Printer`. For differentiable backends :func:`neuron_program` also derives the adjoint:
+walking the assignments backwards, every ``y = e`` adds ``ȳ · ∂e/∂x`` to ``x̄`` for each differentiable
+``x`` in ``e``; the spike ``s = H(a)`` adds ``s̄ · σ'(a)`` (the surrogate) to ``ā``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from snnspec.expr.diff import add, diff, mul, rename, simplify, sub
+from snnspec.expr.nodes import Binary, Call, Compare, Logic, Node, Num, Sym, Unary
+from snnspec.spec.check import NeuronDef, RuleDef
+
+# ------------------------------------------------------------------------------------------ jinja
+@lru_cache(maxsize=None)
+def environment(template_dir: str):
+    """The Jinja2 environment of one backend's template folder (StrictUndefined, trim_blocks)."""
+    import jinja2
+
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(template_dir),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+
+
+def render(template_dir: Path, template: str, **ctx: Any) -> str:
+    return environment(str(template_dir)).get_template(template).render(**ctx)
+
+
+def spec_hash(ir_json: dict[str, Any], backend: str, options: dict[str, Any], version: str) -> str:
+    """Cache key of generated code: the resolved IR, the backend, its options and the compiler version."""
+    blob = json.dumps({"ir": ir_json, "backend": backend, "options": options, "version": version}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------------------- printing
+class Printer:
+    """Print an expression tree as target code; subclasses map operators and functions."""
+
+    def num(self, v: float) -> str:
+        return repr(float(v))
+
+    def sym(self, name: str) -> str:
+        return name
+
+    def call(self, fn: str, args: list[str], nodes: tuple[Node, ...]) -> str:
+        raise NotImplementedError
+
+    def compare(self, op: str, a: str, b: str) -> str:
+        return f"({a} {op} {b})"
+
+    def logic(self, op: str, a: str, b: str) -> str:
+        raise NotImplementedError
+
+    def lnot(self, a: str) -> str:
+        raise NotImplementedError
+
+    def binary(self, op: str, a: str, b: str) -> str:
+        return f"({a} {op} {b})"
+
+    def __call__(self, n: Node) -> str:
+        return self.top(n)
+
+    def top(self, n: Node) -> str:
+        s = self.expr(n)
+        return s[1:-1] if s.startswith("(") and _balanced(s[1:-1]) else s
+
+    def expr(self, n: Node) -> str:
+        if isinstance(n, Num):
+            return self.num(n.value)
+        if isinstance(n, Sym):
+            return self.sym(n.name)
+        if isinstance(n, Unary):
+            inner = self.expr(n.operand)
+            return f"(-{inner})" if n.op == "-" else (inner if n.op == "+" else self.lnot(inner))
+        if isinstance(n, Binary):
+            return self.binary(n.op, self.expr(n.left), self.expr(n.right))
+        if isinstance(n, Compare):
+            return self.compare(n.op, self.expr(n.left), self.expr(n.right))
+        if isinstance(n, Logic):
+            return self.logic(n.op, self.expr(n.left), self.expr(n.right))
+        if isinstance(n, Call):
+            return self.call(n.fn, [self.top(a) for a in n.args], n.args)
+        raise TypeError(n)  # pragma: no cover
+
+
+def _balanced(s: str) -> bool:
+    depth = 0
+    for ch in s:
+        depth += ch == "("
+        depth -= ch == ")"
+        if depth < 0:
+            return False
+    return depth == 0
+
+
+# ----------------------------------------------------------------------------------- neuron programs
+@dataclass
+class Assign:
+    target: str
+    expr: Node
+    kind: str = "eq"  # eq | spike | reset
+
+
+@dataclass
+class NeuronProgram:
+    """One step of a neuron model in SSA form (and its adjoint).
+
+    ``inputs`` are the state at the start of the step (``<var>__0``), the input current and ``t``;
+    ``final`` maps each state variable to its SSA name at the end of the step; ``out`` names the emitted value."""
+
+    model: NeuronDef
+    params: list[str]
+    state: list[str]
+    start: dict[str, str]
+    forward: list[Assign]
+    final: dict[str, str]
+    out: str
+    spike_arg: str | None
+    adjoint: list[Assign] = field(default_factory=list)
+    grad_params: list[str] = field(default_factory=list)
+
+
+def neuron_program(model: NeuronDef, learnable: set[str] | None = None, with_adjoint: bool = True) -> NeuronProgram:
+    """Lower ``model`` to SSA; with ``with_adjoint``, derive the reverse pass for state, input and ``learnable``."""
+    version: dict[str, int] = {v: 0 for v in model.state}
+    cur: dict[str, str] = {v: f"{v}__0" for v in model.state}
+    start = dict(cur)
+    params = list(model.params)
+    forward: list[Assign] = []
+
+    def current() -> dict[str, Node | str]:
+        return {**cur, model.input: "I", "t": "t", **{p: p for p in params}}
+
+    for eq in model.update:
+        expr = simplify(rename(eq.expr, current()))
+        version[eq.target] += 1
+        name = f"{eq.target}__{version[eq.target]}"
+        forward.append(Assign(name, expr))
+        cur[eq.target] = name
+    spike_arg = None
+    out = cur[model.output] if model.output in cur else "s"
+    if model.spike is not None:
+        sp = model.spike
+        spike_arg = "arg"
+        forward.append(Assign("arg", simplify(rename(sp.threshold_arg, current()))))
+        forward.append(Assign("s", Sym(0, "arg"), kind="spike"))
+        if sp.reset != "none":
+            sname = "s_det" if sp.detach_reset else "s"
+            s = Sym(0, sname)
+            v = Sym(0, cur[sp.variable])
+            value = simplify(rename(sp.value, current()))
+            if sp.reset == "subtract":
+                new = sub(v, mul(s, value))
+            else:  # to_value, written so that it is differentiable in s: v (1 - s) + s value
+                new = add(mul(v, sub(Num(0, 1.0), s)), mul(s, value))
+            version[sp.variable] += 1
+            name = f"{sp.variable}__{version[sp.variable]}"
+            forward.append(Assign(name, new, kind="reset"))
+            cur[sp.variable] = name
+        out = "s"
+    prog = NeuronProgram(model, params, list(model.state), start, forward, dict(cur), out, spike_arg)
+    if with_adjoint:
+        _adjoint(prog, learnable or set())
+    return prog
+
+
+def _adjoint(prog: NeuronProgram, learnable: set[str]) -> None:
+    """Reverse-mode lines ``x_bar = x_bar + y_bar * dy/dx`` (first contribution initialises)."""
+    wrt = set(prog.start.values()) | {"I"} | set(learnable)
+    for a in prog.forward:
+        wrt.add(a.target)
+    wrt.discard("s_det")
+    live: set[str] = {f"{v}" for v in prog.final.values()} | {prog.out}
+    lines: list[Assign] = []
+    defined: set[str] = set()
+
+    def contribute(x: str, term: Node) -> None:
+        bar = f"{x}_bar"
+        if x in defined:
+            lines.append(Assign(bar, add(Sym(0, bar), term)))
+        else:
+            lines.append(Assign(bar, term))
+            defined.add(x)
+
+    defined |= live  # the caller provides the bars of the final state and of the output (zero when unused)
+    for a in reversed(prog.forward):
+        if a.target not in defined:
+            continue
+        ybar = Sym(0, f"{a.target}_bar")
+        if a.kind == "spike":
+            contribute("arg", mul(ybar, Call(0, "__surrogate__", (Sym(0, "arg"),))))
+            continue
+        for x in sorted({s.name for s in a.expr.symbols()} & wrt):
+            d = diff(a.expr, x)
+            if isinstance(d, Num) and d.value == 0:
+                continue
+            contribute(x, mul(ybar, d))
+    prog.adjoint = lines
+    prog.grad_params = sorted(p for p in learnable if p in defined)
+
+
+def used_symbols(nodes: list[Node]) -> set[str]:
+    return {s.name for n in nodes for s in n.symbols()}
+
+
+# ------------------------------------------------------------------------------------- rule programs
+@dataclass
+class RuleProgram:
+    """One step of a rule in SSA form; scopes say how each value broadcasts."""
+
+    rule: RuleDef
+    start: dict[str, str]
+    forward: list[Assign]
+    final: dict[str, str]
+    weight: str  # SSA name of W at the end
+
+
+def rule_program(rule: RuleDef) -> RuleProgram:
+    cur: dict[str, str] = {v: f"{v}__0" for v in rule.state}
+    cur["W"] = "W__0"
+    version = {v: 0 for v in cur}
+    start = dict(cur)
+    forward: list[Assign] = []
+    base: dict[str, Node | str] = {"s_pre": "s_pre", "s_post": "s_post", "t": "t"}
+    base.update({p: p for p in rule.params})
+    base.update({m: m for m in rule.modulators})
+    for name, expr in rule.schedules.items():
+        forward.append(Assign(name, simplify(rename(expr, {"t": "t"}))))
+        base[name] = name
+    for q in rule.update:
+        expr = simplify(rename(q.eq.expr, {**base, **cur}))
+        version[q.eq.target] += 1
+        name = f"{q.eq.target}__{version[q.eq.target]}"
+        forward.append(Assign(name, expr))
+        cur[q.eq.target] = name
+    return RuleProgram(rule, start, forward, dict(cur), cur["W"])
+
+
+__all__ = ["Printer", "NeuronProgram", "RuleProgram", "neuron_program", "rule_program", "render", "spec_hash"]
