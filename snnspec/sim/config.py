@@ -83,7 +83,7 @@ class RandomizationConfig:
     kp: RangeConfig = _range(12.5, 37.5)
     kd: RangeConfig = _range(0.25, 0.75)
     friction: RangeConfig = _range(0.1, 2.75)
-    friction_resolution: float = 0.01
+    friction_resolution: float = 0.05
 
 
 @dataclass

@@ -93,6 +93,8 @@ class QuadrupedSim:
         self.layout: Layout = layout_of(base)
         self.bank = ModelBank(base, cfg.randomization.friction_resolution)
         self.models: list[mujoco.MjModel] = [base] * n
+        self._order: np.ndarray | None = None  # robots grouped by model for the rollout (None: one model)
+        self._sorted_models: list[mujoco.MjModel] = self.models
         nthread = max(0, int(cfg.nthread)) if n > 1 else 0
         self._datas = [mujoco.MjData(base) for _ in range(max(1, nthread))]
         self._rollout = mujoco.rollout.Rollout(nthread=nthread)
@@ -218,6 +220,8 @@ class QuadrupedSim:
         for i in changed.tolist():
             f = self.params[i, 3]
             self.models[i] = self.base_model if f == 1.0 else self.bank.get(f)
+        if len(changed):
+            self._regroup()
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> StepResult:
@@ -227,19 +231,7 @@ class QuadrupedSim:
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs, ACTION_DIM), -c.clip_actions, c.clip_actions)
         prev_obs = self.obs
 
-        g, kp, kd = self.params[:, 0:1], self.params[:, 1:2], self.params[:, 2:3]
-        gkp = g * kp
-        ctrl = self._ctrl
-        ctrl[:, :, 0:12] = (gkp * (self._q0 + c.action_scale * a))[:, None, :]
-        ctrl[:, :, 12:24] = gkp[:, None, :]
-        ctrl[:, :, 24:36] = (g * kd)[:, None, :]
-        self._rollout.rollout(
-            self.models, self._datas, self.state, ctrl, skip_checks=True, nstep=self.decimation,
-            initial_warmstart=self._warmstart, state=self._out_state, sensordata=self._out_sensor,
-        )
-        self.state[:] = self._out_state[:, -1]
-        sensor = self._out_sensor[:, -1]
-
+        sensor = self._simulate(a)
         qpos, qvel = self.state[:, lay.qpos], self.state[:, lay.qvel]
         quat = qpos[:, 3:7]
         base_lin_vel = obs_mod.quat_rotate_inverse(quat, qvel[:, 0:3])
@@ -293,6 +285,46 @@ class QuadrupedSim:
             obs=self.obs.copy(), priv=self.priv.copy(), reward=total.astype(np.float32),
             terminated=terminated, truncated=truncated, info=info,
         )
+
+    def _simulate(self, a: np.ndarray) -> np.ndarray:
+        """One control step of physics for every robot; updates ``state``, returns the last substep's sensors.
+
+        Robots are handed to the rollout grouped by model (``_order``), so consecutive robots on a thread
+        share their MjModel in cache; outputs are scattered back to the robots' own rows."""
+        c = self.cfg.control
+        order = self._order
+        params = self.params if order is None else self.params[order]
+        if order is not None:
+            a = a[order]
+        g, kp, kd = params[:, 0:1], params[:, 1:2], params[:, 2:3]
+        gkp = g * kp
+        ctrl = self._ctrl
+        ctrl[:, :, 0:12] = (gkp * (self._q0 + c.action_scale * a))[:, None, :]
+        ctrl[:, :, 12:24] = gkp[:, None, :]
+        ctrl[:, :, 24:36] = (g * kd)[:, None, :]
+        state0 = self.state if order is None else self.state[order]
+        models = self.models if order is None else self._sorted_models
+        self._rollout.rollout(
+            models, self._datas, state0, ctrl, skip_checks=True, nstep=self.decimation,
+            initial_warmstart=self._warmstart, state=self._out_state, sensordata=self._out_sensor,
+        )
+        if order is None:
+            self.state[:] = self._out_state[:, -1]
+            return self._out_sensor[:, -1]
+        self.state[order] = self._out_state[:, -1]
+        sensor = np.empty((self.num_envs, self.layout.nsensor))
+        sensor[order] = self._out_sensor[:, -1]
+        return sensor
+
+    def _regroup(self) -> None:
+        """Recompute the model-grouped robot order after models changed (None when all share one model)."""
+        ids = np.fromiter((id(m) for m in self.models), dtype=np.int64, count=self.num_envs)
+        if np.all(ids == ids[0]):
+            self._order = None
+            self._sorted_models = self.models
+            return
+        self._order = np.argsort(ids, kind="stable")
+        self._sorted_models = [self.models[i] for i in self._order.tolist()]
 
     # ------------------------------------------------------------------ observations
     def _observe(self, ids: np.ndarray) -> np.ndarray:

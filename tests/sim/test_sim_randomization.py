@@ -127,3 +127,21 @@ def test_friction_changes_the_physics() -> None:
 def test_bad_randomisation_config(bad: dict) -> None:
     with pytest.raises(ValueError):
         EnvConfig.from_dict({"randomization": bad})
+
+
+def test_grouping_robots_by_model_does_not_change_results() -> None:
+    """The rollout sees robots grouped by friction model; results must equal the ungrouped order's."""
+    cfg = EnvConfig.from_dict({"randomization": ALL_ON})
+    grouped, plain = QuadrupedSim(12, cfg, seed=4), QuadrupedSim(12, cfg, seed=4)
+    grouped.reset()
+    plain.reset()
+    assert grouped._order is not None and not np.array_equal(grouped._order, np.arange(12))
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        a = rng.uniform(-1, 1, (12, 12))
+        plain._order, plain._sorted_models = None, plain.models  # force the ungrouped path
+        r1, r2 = grouped.step(a), plain.step(a)
+        np.testing.assert_array_equal(r1.obs, r2.obs)
+        np.testing.assert_array_equal(r1.reward, r2.reward)
+    grouped.close()
+    plain.close()

@@ -20,8 +20,7 @@
 <mujoco model="a1_snnspec">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" integrator="Euler"/>
-  <size memory="2M"/>
-
+  
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="2048"/>
@@ -49,9 +48,9 @@
   </default>
 
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.1 0.12 0.16" width="256" height="1536"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.1 0.12 0.16" width="32" height="192"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.32 0.36 0.42" rgb2="0.22 0.25 0.3"
-             width="512" height="512" mark="edge" markrgb="0.5 0.5 0.5"/>
+             width="128" height="128" mark="edge" markrgb="0.5 0.5 0.5"/>
     <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.05"/>
   </asset>
 
