@@ -119,6 +119,7 @@ def main() -> None:
     ap.add_argument("--gym-envs", type=int, default=None, help="single-robot envs in the SyncVectorEnv (default num-envs)")
     ap.add_argument("--gym-steps", type=int, default=20)
     ap.add_argument("--no-randomize", action="store_true", help="nominal parameters instead of Table 1 ranges")
+    ap.add_argument("--terrain", default="flat", choices=["flat", "paper", "table1"])
     args = ap.parse_args()
 
     import torch
@@ -131,10 +132,10 @@ def main() -> None:
         name: {"enabled": True, "low": lo, "high": hi}
         for name, lo, hi in (("motor_gain", 0.8, 1.2), ("kp", 12.5, 37.5), ("kd", 0.25, 0.75), ("friction", 0.1, 2.75))
     }
-    cfg = EnvConfig.from_dict({"nthread": args.threads, "randomization": rand})
+    cfg = EnvConfig.from_dict({"nthread": args.threads, "randomization": rand, "terrain": {"preset": args.terrain}})
     env = QuadrupedEnv(args.num_envs, cfg, seed=0)
     env.reset()
-    print(f"{args.num_envs} robots, {args.threads} threads, {len(env.sim.bank)} friction models, "
+    print(f"{args.num_envs} robots, {args.threads} threads, {len(env.sim.bank)} friction models, {args.terrain} ground, "
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
 
     # interleaved in short rounds, each timed from the env's current state, best of each: the two sides see
@@ -167,6 +168,7 @@ def main() -> None:
         "rollout_per_step_steps_s": round(per_step, 1),
         "num_envs": args.num_envs,
         "threads": args.threads,
+        "terrain": args.terrain,
     }))
 
 
