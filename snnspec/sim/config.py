@@ -211,11 +211,14 @@ class EnvConfig:
                 raise ConfigError(f"commands.{name}: low {lo} > high {hi}")
 
 
-def _build(cls: type[T], data: Any, path: str) -> T:
+def _build(cls: type[T], data: Any, path: str, default: Any = None) -> T:
+    """``cls`` from a mapping, starting from ``default`` (the enclosing default's value) so that a partial
+    mapping keeps the other defaults, e.g. ``{"kp": {"enabled": true}}`` keeps Table 1's Kp range."""
     if isinstance(data, cls):
         return data
     if not isinstance(data, dict):
         raise ConfigError(f"{path or cls.__name__}: expected a mapping for {cls.__name__}, got {type(data).__name__}")
+    base = default if default is not None else cls()
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - set(fields))
@@ -225,13 +228,16 @@ def _build(cls: type[T], data: Any, path: str) -> T:
             f"unknown key(s) {', '.join(repr(f'{path}.{k}' if path else k) for k in unknown)} in {where}; "
             f"valid keys: {', '.join(sorted(fields))}"
         )
-    kwargs = {name: _coerce(hints[name], value, f"{path}.{name}" if path else name) for name, value in data.items()}
-    return cls(**kwargs)
+    kwargs = {
+        name: _coerce(hints[name], value, f"{path}.{name}" if path else name, getattr(base, name))
+        for name, value in data.items()
+    }
+    return dataclasses.replace(base, **kwargs)  # type: ignore[type-var]
 
 
-def _coerce(tp: Any, value: Any, path: str) -> Any:
+def _coerce(tp: Any, value: Any, path: str, default: Any = None) -> Any:
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
-        return _build(tp, value, path)
+        return _build(tp, value, path, default)
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]

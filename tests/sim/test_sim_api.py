@@ -100,3 +100,12 @@ def test_feet_air_time_credit_at_touchdown() -> None:
     assert first[0, 0] and not first[0, 1:].any()
     assert at[0, 0] == pytest.approx(30 * dt)
     assert air[0, 0] == 0.0
+
+
+def test_partial_nested_config_keeps_the_other_defaults() -> None:
+    cfg = EnvConfig.from_dict({"randomization": {"kp": {"enabled": True}}, "rewards": {"collision": -0.5}})
+    assert cfg.randomization.kp.enabled
+    assert (cfg.randomization.kp.low, cfg.randomization.kp.high) == (12.5, 37.5)
+    assert (cfg.randomization.friction.low, cfg.randomization.friction.high) == (0.1, 2.75)
+    assert cfg.rewards.collision == -0.5 and cfg.rewards.tracking_lin_vel == 1.0
+    assert EnvConfig().randomization.kp.enabled is False  # defaults untouched
