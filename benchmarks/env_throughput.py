@@ -132,7 +132,7 @@ def main() -> None:
         name: {"enabled": True, "low": lo, "high": hi}
         for name, lo, hi in (("motor_gain", 0.8, 1.2), ("kp", 12.5, 37.5), ("kd", 0.25, 0.75), ("friction", 0.1, 2.75))
     }
-    cfg = EnvConfig.from_dict({"nthread": args.threads, "randomization": rand, "terrain": {"preset": args.terrain}})
+    cfg = EnvConfig.from_dict({"nthread": args.threads, "randomization": rand, "terrain": {"preset": args.terrain, "seed": 0}})
     env = QuadrupedEnv(args.num_envs, cfg, seed=0)
     env.reset()
     print(f"{args.num_envs} robots, {args.threads} threads, {len(env.sim.bank)} friction models, {args.terrain} ground, "

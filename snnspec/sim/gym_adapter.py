@@ -1,7 +1,7 @@
 """Gymnasium interfaces: a batched ``VectorEnv`` over ``QuadrupedSim`` and a single-robot ``Env``.
 
-``QuadrupedVectorEnv`` follows Gymnasium 1.x's same-step autoreset (``AutoresetMode.SAME_STEP``): when a
-robot's episode ends, the returned observation is already the first of its next episode, and
+``QuadrupedVectorEnv`` follows Gymnasium 1.x's autoreset modes; by default same-step
+(``AutoresetMode.SAME_STEP``): when a robot's episode ends, the returned observation is already the first of its next episode, and
 ``infos["final_obs"]`` (an object array, ``None`` for robots that did not finish; mask ``infos["_final_obs"]``)
 holds the last observation of the finished one. ``infos["privileged"]`` is e(t) (N, PRIVILEGED_DIM) and
 ``infos["reward_terms"]`` the per-term rewards.
@@ -33,38 +33,73 @@ def _spaces(cfg: EnvConfig, action_bound: float) -> tuple[gym.spaces.Box, gym.sp
 
 
 class QuadrupedVectorEnv(VectorEnv):
-    """N robots stepped together; numpy in and out."""
+    """N robots stepped together; numpy in and out.
+
+    ``autoreset_mode``: ``SAME_STEP`` (default, the batched env's native behaviour), ``NEXT_STEP`` (Gymnasium's
+    default: a finished robot returns its terminal observation, and on the next ``step`` its action is
+    ignored and it returns its reset observation with reward 0) or ``DISABLED`` (call
+    ``reset(options={"reset_mask": mask})``). Gymnasium's observation/reward wrappers accept only the last two.
+    """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(
-        self, num_envs: int, cfg: EnvConfig | None = None, seed: int = 0, action_bound: float = 1.0
+        self,
+        num_envs: int,
+        cfg: EnvConfig | None = None,
+        seed: int = 0,
+        action_bound: float = 1.0,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
     ) -> None:
-        self.sim = QuadrupedSim(num_envs, cfg, seed)
+        mode = autoreset_mode if isinstance(autoreset_mode, AutoresetMode) else AutoresetMode(autoreset_mode)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.sim = QuadrupedSim(num_envs, cfg, seed, auto_reset=mode == AutoresetMode.SAME_STEP)
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.sim.cfg, action_bound)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self._pending_reset = np.zeros(num_envs, dtype=bool)
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
             self.sim.reseed(seed if isinstance(seed, int) else int(seed[0]))
-        obs, priv = self.sim.reset()
-        return obs, {"privileged": priv, "_privileged": np.ones(self.num_envs, dtype=bool)}
+        mask = None if options is None else options.get("reset_mask")
+        if mask is None:
+            self.sim.reset()
+            self._pending_reset[:] = False
+        else:
+            ids = np.flatnonzero(np.asarray(mask, dtype=bool))
+            self.sim.reset_idx(ids)
+            self._pending_reset[ids] = False
+        return self.sim.obs.copy(), {"privileged": self.sim.priv.copy(), "_privileged": np.ones(self.num_envs, dtype=bool)}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         r = self.sim.step(actions)
         n = self.num_envs
+        obs, reward = r.obs, r.reward.astype(np.float64)
+        terminated, truncated = r.terminated.copy(), r.truncated.copy()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            ids = np.flatnonzero(self._pending_reset)
+            if len(ids):  # these robots finished last step: reset them, ignoring this step's action
+                self.sim.reset_idx(ids)
+                obs[ids] = self.sim.obs[ids]
+                reward[ids] = 0.0
+                for term_values in r.info["reward_terms"].values():
+                    term_values[ids] = 0.0
+                terminated[ids] = False
+                truncated[ids] = False
+            self._pending_reset = terminated | truncated
         infos: dict[str, Any] = {
-            "privileged": r.priv,
+            "privileged": self.sim.priv.copy(),
             "_privileged": np.ones(n, dtype=bool),
             "reward_terms": r.info["reward_terms"],
             "_reward_terms": np.ones(n, dtype=bool),
         }
         done_ids = r.info["done_ids"]
-        if len(done_ids):
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and len(done_ids):
             final = np.full(n, None, dtype=object)
             for i in done_ids.tolist():
                 final[i] = r.info["final_obs"][i]
@@ -79,7 +114,7 @@ class QuadrupedVectorEnv(VectorEnv):
                 "_episode_length": mask,
             }
             infos["_final_info"] = mask
-        return r.obs, r.reward.astype(np.float64), r.terminated, r.truncated, infos
+        return obs, reward, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
         self.sim.close()

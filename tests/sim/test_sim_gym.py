@@ -71,3 +71,52 @@ def test_single_env_passes_gymnasium_checker() -> None:
     env = SingleQuadrupedEnv(EnvConfig(), seed=0)
     check_env(env, skip_render_check=True)
     env.close()
+
+
+def test_vector_env_next_step_autoreset() -> None:
+    mode = gym.vector.AutoresetMode.NEXT_STEP
+    cfg = EnvConfig.from_dict({"episode_length_s": 0.1, "noise": {"enabled": False}})  # 5 steps
+    env = QuadrupedVectorEnv(2, cfg, seed=0, autoreset_mode=mode)
+    assert env.metadata["autoreset_mode"] == mode
+    env.reset(seed=0)
+    act = np.full((2, 12), 0.3, dtype=np.float32)
+    for _ in range(4):
+        env.step(act)
+    obs, rew, term, trunc, _ = env.step(act)
+    assert trunc.all()
+    np.testing.assert_allclose(obs[:, 36:], 0.3, rtol=1e-6)  # the terminal observation
+    obs, rew, term, trunc, _ = env.step(act)  # action ignored, reset observation returned
+    assert not (term | trunc).any() and np.all(rew == 0.0)
+    np.testing.assert_array_equal(obs[:, 36:], 0.0)
+    assert np.all(env.sim.episode_step == 0)
+    obs, rew, term, trunc, _ = env.step(act)  # a normal step again
+    np.testing.assert_allclose(obs[:, 36:], 0.3, rtol=1e-6)
+    assert np.all(env.sim.episode_step == 1)
+    # Gymnasium's stateful observation wrappers accept this mode
+    wrapped = gym.wrappers.vector.NormalizeObservation(env)
+    wrapped.reset(seed=0)
+    assert wrapped.step(act)[0].shape == (2, 48)
+    env.close()
+
+
+def test_vector_env_disabled_autoreset_with_mask() -> None:
+    cfg = EnvConfig.from_dict({"episode_length_s": 0.04})  # 2 steps
+    env = QuadrupedVectorEnv(3, cfg, seed=0, autoreset_mode="Disabled")
+    env.reset(seed=0)
+    zeros = np.zeros((3, 12), dtype=np.float32)
+    env.step(zeros)
+    _, _, _, trunc, _ = env.step(zeros)
+    assert trunc.all()
+    env.reset(options={"reset_mask": np.array([True, False, True])})
+    np.testing.assert_array_equal(env.sim.episode_step, [0, 2, 0])
+    env.close()
+
+
+def test_record_episode_statistics_wrapper() -> None:
+    cfg = EnvConfig.from_dict({"episode_length_s": 0.1})
+    env = gym.wrappers.vector.RecordEpisodeStatistics(QuadrupedVectorEnv(2, cfg, seed=0))
+    env.reset(seed=0)
+    for _ in range(5):
+        _, _, _, _, info = env.step(np.zeros((2, 12), dtype=np.float32))
+    assert np.all(info["episode"]["l"] == 5)
+    env.close()
