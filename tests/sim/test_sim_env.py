@@ -219,3 +219,16 @@ def test_invalid_actions_shape() -> None:
     with pytest.raises(ValueError):
         sim.step(np.zeros((3, 12)))
     sim.close()
+
+
+def test_trajectory_does_not_depend_on_the_thread_count() -> None:
+    runs = []
+    for nthread in (0, 2):
+        cfg = EnvConfig.from_dict({"nthread": nthread, "randomization": {"kp": {"enabled": True}}})
+        sim = QuadrupedSim(6, cfg, seed=9)
+        sim.reset()
+        rng = np.random.default_rng(0)
+        out = [sim.step(rng.uniform(-1, 1, (6, 12))).obs for _ in range(15)]
+        runs.append(np.array(out))
+        sim.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
