@@ -28,7 +28,7 @@ def _backend(name: str):
     raise ValueError(f"unknown backend {name!r}; available: {', '.join(BACKENDS)}")
 
 
-def digest(ir: IR, backend: str) -> str:
+def digest(ir: IR, backend: str, options: dict[str, Any] | None = None) -> str:
     """Hash of the resolved IR, the backend's templates and the compiler version."""
     from snnspec import __version__
     from snnspec.codegen import spec_hash
@@ -40,13 +40,13 @@ def digest(ir: IR, backend: str) -> str:
         h.update(p.read_bytes())
     data = to_json_dict(ir)
     data["graph"].pop("files", None)
-    return spec_hash(data, backend, {"templates": h.hexdigest()}, __version__)
+    return spec_hash(data, backend, {"templates": h.hexdigest(), **(options or {})}, __version__)
 
 
-def generate_code(ir: IR, backend: str = "torch") -> tuple[str, str]:
-    """(source text, digest) of ``ir`` for ``backend``."""
-    d = digest(ir, backend)
-    return _backend(backend).generate(ir, digest=d), d
+def generate_code(ir: IR, backend: str = "torch", **options: Any) -> tuple[str, str]:
+    """(source text, digest) of ``ir`` for ``backend`` with code-generation ``options``."""
+    d = digest(ir, backend, options)
+    return _backend(backend).generate(ir, digest=d, **options), d
 
 
 def _import(path: Path, name: str) -> Any:
@@ -58,9 +58,9 @@ def _import(path: Path, name: str) -> Any:
     return module
 
 
-def load_module(ir: IR, backend: str = "torch") -> Any:
+def load_module(ir: IR, backend: str = "torch", **options: Any) -> Any:
     """Generate (or reuse from the cache) and import the module of ``ir``."""
-    source, d = generate_code(ir, backend)
+    source, d = generate_code(ir, backend, **options)
     folder = cache_dir() / backend
     path = folder / f"{ir.name}_{d}.py"
     if not path.exists() or path.read_text() != source:
@@ -75,15 +75,16 @@ def load_module(ir: IR, backend: str = "torch") -> Any:
 def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any = "cpu", seed: int = 0, **options: Any) -> Any:
     """Compile ``spec`` for ``backend`` and build the model.
 
-    Torch options: ``dtype`` (default float32), ``surrogate`` (override every model's surrogate, e.g.
-    ``"smooth"`` to run the sigmoid forward for gradient checks), ``checkpoint_steps`` (segment length of the
+    Torch options: ``dtype`` (default float32), ``surrogate`` (override every model's surrogate; ``"smooth"``
+    runs the sigmoid forward and keeps the gradient through resets, so gradients are exact: for checks), ``checkpoint_steps`` (segment length of the
     checkpointed plastic loop; 0 keeps the whole graph)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
-    module = load_module(ir, backend)
+    surrogate = options.pop("surrogate", None)
+    module = load_module(ir, backend, exact=surrogate == "smooth")
     import torch
 
     ckpt = options.pop("checkpoint_steps", None)
-    model = module.Network(device=device, dtype=options.pop("dtype", torch.float32), seed=seed, surrogate=options.pop("surrogate", None))
+    model = module.Network(device=device, dtype=options.pop("dtype", torch.float32), seed=seed, surrogate=surrogate)
     if options:
         raise TypeError(f"unknown options {sorted(options)}")
     if ckpt is not None:

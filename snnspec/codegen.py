@@ -128,12 +128,14 @@ class NeuronProgram:
     final: dict[str, str]
     out: str
     spike_arg: str | None
-    adjoint: list[Assign] = field(default_factory=list)
+    adjoint_plan: "Adjoint | None" = None
     grad_params: list[str] = field(default_factory=list)
 
 
-def neuron_program(model: NeuronDef, learnable: set[str] | None = None, with_adjoint: bool = True) -> NeuronProgram:
-    """Lower ``model`` to SSA; with ``with_adjoint``, derive the reverse pass for state, input and ``learnable``."""
+def neuron_program(model: NeuronDef, learnable: set[str] | None = None, with_adjoint: bool = True,
+                   detach_reset: bool | None = None) -> NeuronProgram:
+    """Lower ``model`` to SSA; with ``with_adjoint``, derive the reverse pass for state, input and ``learnable``.
+    ``detach_reset`` overrides the model's choice (False for exact-gradient checks)."""
     version: dict[str, int] = {v: 0 for v in model.state}
     cur: dict[str, str] = {v: f"{v}__0" for v in model.state}
     start = dict(cur)
@@ -157,7 +159,8 @@ def neuron_program(model: NeuronDef, learnable: set[str] | None = None, with_adj
         forward.append(Assign("arg", simplify(rename(sp.threshold_arg, current()))))
         forward.append(Assign("s", Sym(0, "arg"), kind="spike"))
         if sp.reset != "none":
-            sname = "s_det" if sp.detach_reset else "s"
+            detach = sp.detach_reset if detach_reset is None else detach_reset
+            sname = "s_det" if detach else "s"
             s = Sym(0, sname)
             v = Sym(0, cur[sp.variable])
             value = simplify(rename(sp.value, current()))
@@ -176,39 +179,70 @@ def neuron_program(model: NeuronDef, learnable: set[str] | None = None, with_adj
     return prog
 
 
+@dataclass
+class Adjoint:
+    """The reverse pass of a window, with every partial derivative hoisted out of the time loop.
+
+    ``partials`` are ``(name, expr)`` computed once over the whole window (``window=True``: the expression
+    reads per-step forward values, saved as ``<ssa>_W``) or once in all (``window=False``: parameters only).
+    ``chain`` is, in reverse order, ``(x, seeds, terms)``: ``x̄ = Σ seeds + Σ c̄ · D[k]`` over the terms
+    ``(c, partial name or None for 1, window?)``. ``param_terms[p]`` lists ``(c, partial, window?)``; the
+    gradient of p is ``Σ_k Σ c̄[k] · D[k]``, reduced to p's shape after the loop (``c̄`` kept per step)."""
+
+    saved: list[str]
+    partials: list[tuple[str, Node, bool]]
+    chain: list[tuple[str, list[str], list[tuple[str, str | None, bool]]]]
+    param_terms: dict[str, list[tuple[str, str | None, bool]]]
+    kept_bars: list[str]
+
+
 def _adjoint(prog: NeuronProgram, learnable: set[str]) -> None:
-    """Reverse-mode lines ``x_bar = x_bar + y_bar * dy/dx`` (first contribution initialises)."""
-    wrt = set(prog.start.values()) | {"I"} | set(learnable)
-    for a in prog.forward:
-        wrt.add(a.target)
-    wrt.discard("s_det")
-    live: set[str] = {f"{v}" for v in prog.final.values()} | {prog.out}
-    lines: list[Assign] = []
-    defined: set[str] = set()
-
-    def contribute(x: str, term: Node) -> None:
-        bar = f"{x}_bar"
-        if x in defined:
-            lines.append(Assign(bar, add(Sym(0, bar), term)))
-        else:
-            lines.append(Assign(bar, term))
-            defined.add(x)
-
-    defined |= live  # the caller provides the bars of the final state and of the output (zero when unused)
-    for a in reversed(prog.forward):
-        if a.target not in defined:
-            continue
-        ybar = Sym(0, f"{a.target}_bar")
+    forward = [a for a in prog.forward]
+    ssa = {a.target for a in forward} | set(prog.start.values()) | {"I"}
+    diffable = (ssa | set(learnable)) - {"s_det"}
+    consumers: dict[str, list[tuple[str, Node]]] = {}
+    for a in forward:
         if a.kind == "spike":
-            contribute("arg", mul(ybar, Call(0, "__surrogate__", (Sym(0, "arg"),))))
+            consumers.setdefault("arg", []).append((a.target, Call(0, "__surrogate__", (Sym(0, "arg"),))))
             continue
-        for x in sorted({s.name for s in a.expr.symbols()} & wrt):
+        for x in sorted({sy.name for sy in a.expr.symbols()} & diffable):
             d = diff(a.expr, x)
-            if isinstance(d, Num) and d.value == 0:
-                continue
-            contribute(x, mul(ybar, d))
-    prog.adjoint = lines
-    prog.grad_params = sorted(p for p in learnable if p in defined)
+            if not (isinstance(d, Num) and d.value == 0):
+                consumers.setdefault(x, []).append((a.target, d))
+    seeds: dict[str, list[str]] = {prog.out: ["g_out[k]"]}
+    for v in prog.state:
+        seeds.setdefault(prog.final[v], []).append(f"b_{prog.start[v]}")
+    partials: list[tuple[str, Node, bool]] = []
+    saved: set[str] = set()
+
+    def partial(c: str, x: str, d: Node) -> tuple[str | None, bool]:
+        if isinstance(d, Num) and d.value == 1.0:
+            return None, False
+        syms = {sy.name for sy in d.symbols()}
+        window = bool(syms & (ssa | {"t", "arg", "s_det"}))
+        saved.update({"s" if n == "s_det" else n for n in syms & (ssa | {"arg", "s_det"})} - {"I"})
+        name = f"D_{c}_{x}".replace("__", "_")
+        partials.append((name, d, window))
+        return name, window
+
+    order = [a.target for a in reversed(forward)] + [prog.start[v] for v in prog.state] + ["I"]
+    live: set[str] = set(seeds)
+    chain = []
+    for x in order:
+        terms = [(c, *partial(c, x, d)) for c, d in consumers.get(x, []) if c in live]
+        if not terms and x not in seeds:
+            continue
+        live.add(x)
+        chain.append((x, seeds.get(x, []), terms))
+    param_terms: dict[str, list[tuple[str, str | None, bool]]] = {}
+    kept: set[str] = set()
+    for p in sorted(learnable):
+        terms = [(c, *partial(c, p, d)) for c, d in consumers.get(p, []) if c in live]
+        if terms:
+            param_terms[p] = terms
+            kept |= {c for c, _, _ in terms}
+    prog.adjoint_plan = Adjoint(sorted(saved), partials, chain, param_terms, sorted(kept))
+    prog.grad_params = sorted(param_terms)
 
 
 def used_symbols(nodes: list[Node]) -> set[str]:

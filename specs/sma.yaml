@@ -49,12 +49,14 @@ network:
       doc: value function (asymmetric critic with privileged information)
 
   projections:
-    - {from: obs, to: h1}
-    - {from: h1, to: h2}
+    # gain 3: on unit-variance observations every hidden layer fires at ~15-20 % at initialisation
+    - {from: obs, to: h1, weight: {dist: kaiming_uniform, gain: 3.0}}
+    - {from: h1, to: h2, weight: {dist: kaiming_uniform, gain: 3.0}}
     - name: plastic
       from: h2
       to: h3
       rule: dual_eligibility
+      weight: {dist: kaiming_uniform, gain: 3.0}
     - {from: h3, to: joints}
 
   routes:

@@ -40,9 +40,10 @@ network:
       doc: value function (asymmetric critic with privileged information)
 
   projections:
-    - {from: obs, to: h1}
-    - {from: h1, to: h2}
-    - {from: h2, to: h3}
+    # gain 3: on unit-variance observations every hidden layer fires at ~15-20 % at initialisation
+    - {from: obs, to: h1, weight: {dist: kaiming_uniform, gain: 3.0}}
+    - {from: h1, to: h2, weight: {dist: kaiming_uniform, gain: 3.0}}
+    - {from: h2, to: h3, weight: {dist: kaiming_uniform, gain: 3.0}}
     - {from: h3, to: joints}
 
   outputs:

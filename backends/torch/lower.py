@@ -62,8 +62,10 @@ class TorchPrinter(Printer):
 
 
 # ----------------------------------------------------------------------------------------- neurons
-def neuron_context(model: NeuronDef, learnable: set[str]) -> dict[str, Any]:
-    prog: NeuronProgram = neuron_program(model, learnable=learnable)
+def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -> dict[str, Any]:
+    prog: NeuronProgram = neuron_program(model, learnable=learnable, detach_reset=False if exact else None)
+    plan = prog.adjoint_plan
+    assert plan is not None
     pr = TorchPrinter(keep={"I", "t", "s", "arg", "s_det"})
     fwd = []
     for a in prog.forward:
@@ -71,34 +73,62 @@ def neuron_context(model: NeuronDef, learnable: set[str]) -> dict[str, Any]:
             fwd.append({"target": "s", "kind": "spike"})
         else:
             fwd.append({"target": a.target, "code": pr(a.expr), "kind": a.kind})
-    uses_s_det = any(a.kind == "reset" and "s_det" in {s.name for s in a.expr.symbols()} for a in prog.forward)
-    adj = [{"target": a.target, "code": pr(a.expr)} for a in prog.adjoint]
-    # bars that the adjoint never assigns are zero (e.g. a variable no later equation reads)
-    assigned = {a.target for a in prog.adjoint}
-    start_bars = [(v, f"{prog.start[v]}_bar" if f"{prog.start[v]}_bar" in assigned else None) for v in prog.state]
-    param_bars = [(p, f"{p}_bar" if f"{p}_bar" in assigned else None) for p in prog.params]
-    seeds: dict[str, list[str]] = {prog.out: ["g_out[k]"]}
-    for v in prog.state:
-        seeds.setdefault(prog.final[v], []).append(f"b_{prog.start[v]}")
+    uses_s_det = any(a.kind == "reset" and "s_det" in {x.name for x in a.expr.symbols()} for a in prog.forward)
+    start = [prog.start[v] for v in prog.state]
+
+    def win(name: str) -> str:
+        if name == prog.out:
+            return "OUT"
+        return {"I": "I_w", "s_det": "s_W" if prog.out != "s" else "OUT"}.get(name, f"{name}_W")
+
+    wmap: dict[str, Any] = {n: win(n) for n in set(plan.saved) | set(start) | {"I", "s_det"}}
+    wmap["t"] = "tw.unsqueeze(-1)"
+    from snnspec.expr.diff import rename
+
+    partials = [{"name": n, "code": pr(rename(e, wmap)) if w else pr(e)} for n, e, w in plan.partials]
+    chain = []
+    for x, seeds, terms in plan.chain:
+        parts = list(seeds)
+        for c, d, w in terms:
+            parts.append(f"{c}_bar" if d is None else f"{c}_bar * {d}{'[k]' if w else ''}")
+        if x == "I":
+            target = "g_I[k]"
+        elif x in start:
+            target = f"b_{x}"
+        else:
+            target = f"{x}_bar"
+        chain.append({"target": target, "code": " + ".join(parts) if parts else "zero"})
+    in_chain = {x for x, _, _ in plan.chain}
+    params = prog.params
+    param_grads = []
+    for p in params:
+        terms = plan.param_terms.get(p)
+        if not terms:
+            param_grads.append((mangle(p), None))
+            continue
+        parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
+        param_grads.append((mangle(p), " + ".join(parts)))
+    saved = [n for n in plan.saved if n not in start and win(n) != "OUT"]
     return {
         "name": model.name,
-        "seeds": list(seeds.items()),
         "doc": model.doc.strip().replace("\n", " "),
         "equations": [e.text for e in model.update],
-        "params": [mangle(p) for p in prog.params],
-        "raw_params": prog.params,
+        "params": [mangle(p) for p in params],
         "state": prog.state,
-        "start": [prog.start[v] for v in prog.state],
+        "start": start,
         "final": [prog.final[v] for v in prog.state],
         "out": prog.out,
         "spiking": model.spiking,
         "strict": bool(model.spike.strict) if model.spike else False,
         "forward": fwd,
         "uses_s_det": uses_s_det,
-        "adjoint": adj,
-        "start_bars": start_bars,
-        "param_bars": param_bars,
-        "input_bar": "I_bar" if "I_bar" in assigned else None,
+        "saved": saved,
+        "partials": partials,
+        "chain": chain,
+        "kept": plan.kept_bars,
+        "zero_starts": [v for v in start if v not in in_chain],
+        "input_in_chain": "I" in in_chain,
+        "param_grads": param_grads,
         "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
     }
 
@@ -174,8 +204,8 @@ def _param_tensor(name: str, p: ParamDef, shape: list[int], fan_in: int = 1) -> 
     return d
 
 
-def lower(ir: IR) -> dict[str, Any]:
-    """The template context of the whole generated module."""
+def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
+    """The template context of the whole generated module; ``exact`` keeps the gradient through resets."""
     net = _Net(ir)
     g = ir.graph
     pops = {p.name: p for p in ir.nodes("population")}
@@ -364,7 +394,7 @@ def lower(ir: IR) -> dict[str, Any]:
     }
     return {
         "name": ir.name,
-        "neurons": [neuron_context(d, learnable[m]) for m, d in neurons_used.items()],
+        "neurons": [neuron_context(d, learnable[m], exact) for m, d in neurons_used.items()],
         "rules": list(rules.values()),
         "meta": meta,
         "before": net.lines_before,
@@ -408,12 +438,12 @@ def _essential_modules(ir: IR) -> set[str]:
     return out
 
 
-def generate(ir: IR, digest: str = "") -> str:
-    """The generated module's source text."""
+def generate(ir: IR, digest: str = "", exact: bool = False) -> str:
+    """The generated module's source text (``exact``: no detached resets, for gradient checks)."""
     import pprint
 
     from snnspec import __version__
 
-    ctx = lower(ir)
+    ctx = lower(ir, exact=exact)
     meta_text = pprint.pformat(ctx.pop("meta"), indent=1, width=110, sort_dicts=False)
     return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)

@@ -132,15 +132,16 @@ ACTIVATIONS = {
 def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: torch.Generator, fan_in: int = 1) -> Tensor:
     """A tensor drawn from an IR init (``{"dist": ..., args, "scale"}``)."""
     dist, scale = init["dist"], float(init.get("scale", 1.0))
+    f64 = torch.float64  # drawn in double, so a float64 model holds the spec's values exactly
     if dist == "constant":
-        out = torch.full(shape, float(init["value"]))
+        out = torch.full(shape, float(init["value"]), dtype=f64)
     elif dist == "uniform":
-        out = torch.empty(shape).uniform_(float(init["low"]), float(init["high"]), generator=gen)
+        out = torch.empty(shape, dtype=f64).uniform_(float(init["low"]), float(init["high"]), generator=gen)
     elif dist == "normal":
-        out = torch.empty(shape).normal_(float(init["mean"]), float(init["std"]), generator=gen)
+        out = torch.empty(shape, dtype=f64).normal_(float(init["mean"]), float(init["std"]), generator=gen)
     elif dist == "kaiming_uniform":
         bound = float(init.get("gain", 1.0)) / math.sqrt(max(fan_in, 1))
-        out = torch.empty(shape).uniform_(-bound, bound, generator=gen)
+        out = torch.empty(shape, dtype=f64).uniform_(-bound, bound, generator=gen)
     else:  # pragma: no cover - validated by the spec language
         raise ValueError(dist)
     return out * scale
@@ -234,7 +235,7 @@ class Runtime(nn.Module):
         self._buffers_names: list[str] = []
         self.masks: dict[str, str] = {}
         for t in meta["tensors"]:
-            value = draw(t["init"], tuple(t["shape"]), gen, t.get("fan_in", 1)) if "init" in t else torch.full(tuple(t["shape"]), float(t["value"]))
+            value = draw(t["init"], tuple(t["shape"]), gen, t.get("fan_in", 1)) if "init" in t else torch.full(tuple(t["shape"]), float(t["value"]), dtype=torch.float64)
             if t.get("mask"):
                 m = meta["masks"][t["name"]]
                 mg = torch.Generator().manual_seed(m["seed"])
@@ -255,6 +256,7 @@ class Runtime(nn.Module):
             else:
                 self.mods[name] = Constant(m, gen)
         self.to(device=device, dtype=dtype)
+        self._dtype = dtype
 
     # -- parameters ---------------------------------------------------------------------------
     def tensors(self) -> dict[str, Tensor]:
@@ -279,7 +281,7 @@ class Runtime(nn.Module):
     # -- state --------------------------------------------------------------------------------
     def init_state(self, batch: int) -> dict[str, Tensor]:
         """The state of ``batch`` fresh samples (step counter 0: the first step is t = 1)."""
-        dev, dt = self.device, next(iter(self.buffers())).dtype if len(self._buffers_names) else torch.float32
+        dev, dt = self.device, self._dtype
         st: dict[str, Tensor] = {}
         for s in self.META["state"]:
             st[s["name"]] = torch.full((batch, *s["shape"]), float(s["init"]), device=dev, dtype=dt)
@@ -320,6 +322,11 @@ class Runtime(nn.Module):
         nodes = {self.META["outputs"][n] for n in need}
         out, st = self._run(self.tensors(), inputs, dict(state), T, nodes)
         return {k: v for k, v in out.items() if k in need}, st
+
+    def forward(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
+                ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        """``run`` (so that ``torch.func.functional_call`` and hooks work)."""
+        return self.run(inputs, state, outputs)
 
     def step(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:

@@ -1,0 +1,212 @@
+"""Torch backend: gradients against finite differences, the SMA step against the paper's equations,
+step == run, row resets and truncation, for the library rule and for the rule written in examples/."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import snnspec  # noqa: E402
+from conftest import EXAMPLES, SPECS  # noqa: E402
+
+HERE = Path(__file__).parent
+
+
+def _gradcheck(model, inputs: dict, T: int, B: int, out_name: str, skip: tuple[str, ...] = ()) -> None:
+    """Autograd against central differences for every input and every learnable parameter (but ``skip``)."""
+    fixed = {n: p.detach() for n, p in model.named_parameters() if n.split(".")[-1] in skip}
+    names = [n for n, p in model.named_parameters() if n not in fixed]
+    params = [p.detach().clone().requires_grad_(True) for n, p in model.named_parameters() if n not in fixed]
+    in_names = list(inputs)
+    in_vals = [inputs[k].detach().clone().requires_grad_(True) for k in in_names]
+    weights = torch.randn(T, B, 1, dtype=torch.float64)
+
+    def f(*flat):
+        ins = dict(zip(in_names, flat[: len(in_names)]))
+        ps = {**fixed, **dict(zip(names, flat[len(in_names):]))}
+        out, _ = torch.func.functional_call(model, ps, (ins, model.init_state(B)))
+        return (out[out_name] * weights).sum()
+
+    assert torch.autograd.gradcheck(f, (*in_vals, *params), eps=1e-6, atol=1e-5, rtol=1e-4)
+
+
+def test_gradients_through_plasticity_match_finite_differences() -> None:
+    torch.manual_seed(0)
+    model = snnspec.load(HERE / "specs" / "tiny_plastic.yaml", dtype=torch.float64, surrogate="smooth", checkpoint_steps=4)
+    names = {n.split(".")[-1] for n, _ in model.named_parameters()}
+    # every learnable rule parameter of the spec, the neuron parameters and the weights
+    assert {"plastic__lr", "plastic__alpha_x", "plastic__gamma", "plastic__scale", "a__alpha", "b__alpha", "y__beta",
+            "x_a__W", "plastic__W", "b_y__W"} <= names
+    T, B = 12, 2
+    inputs = {"x": torch.rand(T, B, 3, dtype=torch.float64) * 2.0, "m": torch.randn(T, B, 7, dtype=torch.float64)}
+    _gradcheck(model, inputs, T, B, "y")
+
+
+def test_example_rule_gradient_check() -> None:
+    """The triplet STDP written as YAML only, in a network with a learnable readout leak."""
+    spec = (EXAMPLES / "triplet_stdp.yaml").read_text()
+    model = snnspec.load(EXAMPLES / "triplet_stdp.yaml", dtype=torch.float64, surrogate="smooth", checkpoint_steps=0)
+    learnable = {n.split(".")[-1] for n, _ in model.named_parameters()}
+    assert {"plastic__A2_plus", "plastic__A3_plus", "plastic__A2_minus", "plastic__A3_minus"} <= learnable
+    assert "triplet_stdp" in spec
+    T, B = 8, 1
+    # feed-forward and plastic weights are checked on the tiny network; here the inputs and the rule's own parameters
+    _gradcheck(model, {"x": torch.rand(T, B, 20, dtype=torch.float64) * 3.0}, T, B, "out", skip=("x_a__W", "plastic__W"))
+
+
+def _variant_with_random_modulators(tmp_path: Path) -> Path:
+    """specs/sma.yaml with the modulators taken from an input instead of mu, so they can be random."""
+    text = (SPECS / "sma.yaml").read_text()
+    text = text.replace("include: [lib/neurons, lib/three_factor]", "include: [lib/neurons, lib/three_factor]")
+    text = text.replace("    privileged:\n", "    mods:\n      size: 192\n    privileged:\n", 1)
+    text = text.replace('"mu[0:128]"', '"mods[0:128]"').replace('"mu[128:192]"', '"mods[128:192]"')
+    p = tmp_path / "sma_random_mods.yaml"
+    p.write_text(text)
+    return p
+
+
+def _reference_sma_step(P: dict, st: dict, obs, mods, t: int) -> tuple[dict, dict]:
+    """One step of SMA from the paper's equations, written out by hand (no generated code)."""
+    alpha, gamma, alpha_x = math.exp(-1 / 10), math.exp(-1 / 200), math.exp(-1 / 10)
+    new = dict(st)
+    spikes = {}
+    x = obs
+    for layer, W in (("h1", P["obs_h1__W"]), ("h2", P["h1_h2__W"])):
+        v = alpha * st[layer] + x @ W  # v <- alpha v + I
+        s = (v >= 1.0).to(v.dtype)  # spike when v >= 1
+        new[layer] = v - s * 1.0  # reset by subtraction
+        spikes[layer] = x = s
+    W = P["plastic__W"] + st["dW"]  # the per-sample plastic weights W(t)
+    v = alpha * st["h3"] + torch.einsum("bi,bij->bj", x, W)
+    s3 = (v >= 1.0).to(v.dtype)
+    new["h3"] = v - s3
+    spikes["h3"] = s3
+    # traces x <- alpha_x x + s; dual eligibility; W <- W + 1e-3 eta(t) (m+_i E+_ij + m-_j E-_ij)
+    s_pre, s_post = x, s3
+    xp = alpha_x * st["x_pre"] + s_pre
+    xq = alpha_x * st["x_post"] + s_post
+    lr = P["plastic__lr"]
+    Ep = gamma * st["E_plus"] + lr * xp[:, :, None] * s_post[:, None, :]
+    Em = gamma * st["E_minus"] - lr * xq[:, None, :] * s_pre[:, :, None]
+    eta = math.exp(1.0 / t) - 1.0
+    m_plus, m_minus = mods[:, :128], mods[:, 128:]
+    W_new = W + 1e-3 * eta * (m_plus[:, :, None] * Ep + m_minus[:, None, :] * Em)
+    new.update(x_pre=xp, x_post=xq, E_plus=Ep, E_minus=Em, dW=W_new - P["plastic__W"])
+    new["joints"] = 0.0 * st["joints"] + s3 @ P["h3_joints__W"]  # li readout with beta = 0
+    return new, spikes
+
+
+def test_generated_step_equals_paper_reference(tmp_path: Path) -> None:
+    torch.manual_seed(1)
+    model = snnspec.load(_variant_with_random_modulators(tmp_path), dtype=torch.float64)
+    P = {k: v.detach() for k, v in model.tensors().items()}
+    B, steps = 3, 200
+    st = model.init_state(B)
+    ref = {k: torch.zeros(B, n, dtype=torch.float64) for k, n in (("h1", 512), ("h2", 128), ("h3", 64), ("joints", 12))}
+    ref.update(x_pre=torch.zeros(B, 128, dtype=torch.float64), x_post=torch.zeros(B, 64, dtype=torch.float64),
+               E_plus=torch.zeros(B, 128, 64, dtype=torch.float64), E_minus=torch.zeros(B, 128, 64, dtype=torch.float64),
+               dW=torch.zeros(B, 128, 64, dtype=torch.float64))
+    rates = {"h1": 0.0, "h2": 0.0, "h3": 0.0}
+    with torch.no_grad():
+        for t in range(1, steps + 1):
+            obs = torch.randn(B, 48, dtype=torch.float64)
+            mods = torch.randn(B, 192, dtype=torch.float64)
+            out, st = model.step({"obs": obs, "mods": mods, "privileged": torch.zeros(B, 4, dtype=torch.float64)}, st)
+            ref, spikes = _reference_sma_step(P, ref, obs, mods, t)
+            for layer in ("h1", "h2", "h3", "joints"):
+                torch.testing.assert_close(st[f"{layer}__v"], ref[layer], rtol=1e-9, atol=1e-9)
+            for name in ("x_pre", "E_plus", "E_minus", "dW"):
+                torch.testing.assert_close(st[f"plastic__{name}"].reshape(ref[name].shape), ref[name], rtol=1e-9, atol=1e-12)
+            torch.testing.assert_close(st["plastic__x_post"].reshape(B, 64), ref["x_post"], rtol=1e-9, atol=1e-12)
+            torch.testing.assert_close(out["action"], ref["joints"], rtol=1e-9, atol=1e-9)
+            for layer in rates:
+                rates[layer] += spikes[layer].mean().item() / steps
+    assert st["t"].tolist() == [200.0] * B
+    assert all(r > 0.01 for r in rates.values()), f"the check needs spikes in every layer: {rates}"
+    assert st["plastic__dW"].abs().max() > 0, "the weights must have moved"
+
+
+def test_step_repeated_equals_run() -> None:
+    torch.manual_seed(2)
+    model = snnspec.load(SPECS / "sma.yaml")
+    T, B = 25, 4
+    X = {"obs": torch.randn(T, B, 48) * 3.0, "privileged": torch.randn(T, B, 4)}
+    st0 = model.init_state(B)
+    with torch.no_grad():
+        out_run, st_run = model.run(X, st0)
+        st = st0
+        acts, vals = [], []
+        for k in range(T):
+            o, st = model.step({n: v[k] for n, v in X.items()}, st)
+            acts.append(o["action"])
+            vals.append(o["value"])
+    torch.testing.assert_close(torch.stack(acts), out_run["action"])
+    torch.testing.assert_close(torch.stack(vals), out_run["value"])
+    for k in st:
+        torch.testing.assert_close(st[k], st_run[k])
+
+
+def test_window_gradients_equal_stepwise_autograd() -> None:
+    """The hoisted adjoint of a time-batched window equals autograd through single steps."""
+    torch.manual_seed(3)
+    model = snnspec.load(SPECS / "sma_nonplastic.yaml", dtype=torch.float64)
+    T, B = 8, 3
+    X = torch.randn(T, B, 48, dtype=torch.float64) * 3.0
+    out, _ = model.run({"obs": X}, model.init_state(B), outputs=("action",))
+    out["action"].pow(2).sum().backward()
+    g_window = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+    model.zero_grad()
+    st = model.init_state(B)
+    loss = 0.0
+    for k in range(T):
+        o, st = model.step({"obs": X[k]}, st, outputs=("action",))
+        loss = loss + o["action"].pow(2).sum()
+    loss.backward()
+    assert g_window and all(g.abs().sum() > 0 for g in g_window.values())
+    for n, g in g_window.items():
+        torch.testing.assert_close(g, dict(model.named_parameters())[n].grad)
+
+
+def test_reset_rows_and_detach() -> None:
+    model = snnspec.load(SPECS / "sma.yaml")
+    B = 3
+    st = model.init_state(B)
+    X = {"obs": torch.randn(5, B, 48) * 3.0, "privileged": torch.randn(5, B, 4)}
+    _, st = model.run(X, st)
+    done = torch.tensor([False, True, False])
+    reset = model.reset_rows(st, done)
+    fresh = model.init_state(B)
+    for k in st:
+        torch.testing.assert_close(reset[k][1], fresh[k][1])
+        torch.testing.assert_close(reset[k][0], st[k][0])
+        torch.testing.assert_close(reset[k][2], st[k][2])
+    assert reset["t"].tolist() == [5.0, 0.0, 5.0]
+    st = model.init_state(B)
+    out, st = model.run(X, st)
+    det = model.detach_state(st)
+    assert all(not v.requires_grad for v in det.values())
+    pen = model.trace_penalty(st)
+    assert pen.ndim == 0 and pen.item() >= 0
+
+
+def test_gradient_reaches_modulator_module_and_rule_parameters() -> None:
+    torch.manual_seed(4)
+    model = snnspec.load(SPECS / "sma.yaml")
+    T, B = 12, 8
+    X = {"obs": torch.randn(T, B, 48) * 3.0, "privileged": torch.randn(T, B, 4)}
+    out, st = model.run(X, model.init_state(B), outputs=("action",))
+    (out["action"].pow(2).mean() + 1e-2 * model.trace_penalty(st)).backward()
+    grads = {n: p.grad for n, p in model.named_parameters()}
+    assert grads["params.plastic__lr"].abs().sum() > 0
+    assert any(g is not None and g.abs().sum() > 0 for n, g in grads.items() if n.startswith("mods.mu."))
+    assert grads["params.obs_h1__W"].abs().sum() > 0
+
+
+def test_missing_input_is_named() -> None:
+    model = snnspec.load(SPECS / "sma.yaml")
+    with pytest.raises(KeyError, match="missing input 'privileged'"):
+        model.run({"obs": torch.zeros(2, 1, 48)}, model.init_state(1))
