@@ -133,17 +133,19 @@ class NeuronProgram:
 
 
 def neuron_program(model: NeuronDef, learnable: set[str] | None = None, with_adjoint: bool = True,
-                   detach_reset: bool | None = None) -> NeuronProgram:
+                   detach_reset: bool | None = None, constants: dict[str, float] | None = None) -> NeuronProgram:
     """Lower ``model`` to SSA; with ``with_adjoint``, derive the reverse pass for state, input and ``learnable``.
-    ``detach_reset`` overrides the model's choice (False for exact-gradient checks)."""
+    ``detach_reset`` overrides the model's choice (False for exact-gradient checks); ``constants`` are
+    parameters whose values are inlined as numbers (so ``v - s * 1.0`` folds to ``v - s``)."""
+    constants = constants or {}
     version: dict[str, int] = {v: 0 for v in model.state}
     cur: dict[str, str] = {v: f"{v}__0" for v in model.state}
     start = dict(cur)
-    params = list(model.params)
+    params = [p for p in model.params if p not in constants]
     forward: list[Assign] = []
 
     def current() -> dict[str, Node | str]:
-        return {**cur, model.input: "I", "t": "t", **{p: p for p in params}}
+        return {**cur, model.input: "I", "t": "t", **{p: p for p in params}, **{c: Num(0, v) for c, v in constants.items()}}
 
     for eq in model.update:
         expr = simplify(rename(eq.expr, current()))

@@ -34,6 +34,23 @@ def mangle(name: str) -> str:
     return name + "_" if keyword.iskeyword(name) or name in RESERVED else name
 
 
+_OUT_FN = {"+": "torch.add", "-": "torch.sub", "*": "torch.mul", "/": "torch.div"}
+
+
+def write_into(pr: "TorchPrinter", node: Any, out: str) -> str:
+    """``out`` receives ``node``: the top operation writes in place (``torch.sub(a, b, out=...)``)
+    when it can, else a copy."""
+    from snnspec.expr.nodes import Binary, Num
+
+    if isinstance(node, Binary) and node.op in _OUT_FN:
+        a, b = node.left, node.right
+        if isinstance(a, Num) and node.op in "+*":
+            a, b = b, a
+        if not isinstance(a, Num):
+            return f"{_OUT_FN[node.op]}({pr.top(a)}, {pr.top(b)}, out={out})"
+    return f"{out}.copy_({pr.top(node)})"
+
+
 class TorchPrinter(Printer):
     """Expressions as PyTorch: tensors everywhere, helpers where Python floats may meet tensors."""
 
@@ -57,13 +74,33 @@ class TorchPrinter(Printer):
     def logic(self, op: str, a: str, b: str) -> str:
         return f"rt.{'land' if op == 'and' else 'lor'}({a}, {b})"
 
+    def expr(self, n: Any) -> str:
+        from snnspec.expr.nodes import Binary, Num
+
+        # c * x + y (and y + c * x) in one kernel: torch.add(y, x, alpha=c)
+        if isinstance(n, Binary) and n.op == "+":
+            for prod, other in ((n.left, n.right), (n.right, n.left)):
+                if isinstance(prod, Binary) and prod.op == "*" and not isinstance(other, Num):
+                    c, x = (prod.left, prod.right) if isinstance(prod.left, Num) else (prod.right, prod.left)
+                    if isinstance(c, Num) and not isinstance(x, Num):
+                        return f"torch.add({self.top(other)}, {self.top(x)}, alpha={c.value!r})"
+        return super().expr(n)
+
     def lnot(self, a: str) -> str:
         return f"rt.lnot({a})"
 
 
 # ----------------------------------------------------------------------------------------- neurons
-def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -> dict[str, Any]:
-    prog: NeuronProgram = neuron_program(model, learnable=learnable, detach_reset=False if exact else None)
+def constants_of(pop: PopulationNode) -> dict[str, float]:
+    """Parameters of ``pop`` fixed at compile time: not learnable, one value per population."""
+    return {k: float(p.value) for k, p in pop.params.items()
+            if not p.learnable and p.scope == "population" and p.init is None and p.value is not None}
+
+
+def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, constants: dict[str, float] | None = None,
+                   variant: str | None = None) -> dict[str, Any]:
+    prog: NeuronProgram = neuron_program(model, learnable=learnable, detach_reset=False if exact else None,
+                                         constants=constants)
     plan = prog.adjoint_plan
     assert plan is not None
     pr = TorchPrinter(keep={"I", "t", "s", "arg", "s_det"})
@@ -75,6 +112,33 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -
             fwd.append({"target": a.target, "code": pr(a.expr), "kind": a.kind})
     uses_s_det = any(a.kind == "reset" and "s_det" in {x.name for x in a.expr.symbols()} for a in prog.forward)
     start = [prog.start[v] for v in prog.state]
+    # the window's forward: values the backward needs are written straight into their window buffers
+    strict = bool(model.spike.strict) if model.spike else False
+    finals = {prog.final[v]: prog.start[v] for v in prog.state}
+    saved_set = set(plan.saved) - set(start)
+    fwin: list[str] = []
+    for a in prog.forward:
+        if a.kind == "spike":
+            fwin.append(f"s = {'torch.gt' if strict else 'torch.ge'}(arg, 0.0, out=OUT[k]) if kind != 'smooth' else "
+                        f"OUT[k].copy_(rt.heaviside(arg, {strict}, kind, slope))")
+            if uses_s_det:
+                fwin.append("s_det = s")
+            continue
+        targets = []
+        if a.target in finals:
+            targets.append(f"{finals[a.target]}_W[k + 1]")
+        if a.target == prog.out:
+            targets.append("OUT[k]")
+        if a.target in saved_set:
+            targets.append(f"{a.target}_W[k]")
+        if not targets:
+            fwin.append(f"{a.target} = {pr(a.expr)}")
+            continue
+        fwin.append(f"{a.target} = {write_into(pr, a.expr, targets[0])}")
+        fwin.extend(f"{tgt}.copy_({a.target})" for tgt in targets[1:])
+    for v in prog.state:  # a state variable no equation changes
+        if prog.final[v] == prog.start[v]:
+            fwin.append(f"{prog.start[v]}_W[k + 1] = {prog.start[v]}")
 
     def win(name: str) -> str:
         if name == prog.out:
@@ -86,18 +150,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -
     from snnspec.expr.diff import rename
 
     partials = [{"name": n, "code": pr(rename(e, wmap)) if w else pr(e)} for n, e, w in plan.partials]
-    chain = []
-    for x, seeds, terms in plan.chain:
-        parts = list(seeds)
-        for c, d, w in terms:
-            parts.append(f"{c}_bar" if d is None else f"{c}_bar * {d}{'[k]' if w else ''}")
-        if x == "I":
-            target = "g_I[k]"
-        elif x in start:
-            target = f"b_{x}"
-        else:
-            target = f"{x}_bar"
-        chain.append({"target": target, "code": " + ".join(parts) if parts else "zero"})
+    chain = _chain_lines(plan, start, {n: e for n, e, _ in plan.partials})
     in_chain = {x for x, _, _ in plan.chain}
     params = prog.params
     param_grads = []
@@ -110,7 +163,9 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -
         param_grads.append((mangle(p), " + ".join(parts)))
     saved = [n for n in plan.saved if n not in start and win(n) != "OUT"]
     return {
-        "name": model.name,
+        "name": variant or model.name,
+        "model": model.name,
+        "constants": constants or {},
         "doc": model.doc.strip().replace("\n", " "),
         "equations": [e.text for e in model.update],
         "params": [mangle(p) for p in params],
@@ -121,6 +176,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -
         "spiking": model.spiking,
         "strict": bool(model.spike.strict) if model.spike else False,
         "forward": fwd,
+        "forward_window": fwin,
         "uses_s_det": uses_s_det,
         "saved": saved,
         "partials": partials,
@@ -131,6 +187,56 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False) -
         "param_grads": param_grads,
         "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
     }
+
+
+def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> list[dict[str, str]]:
+    """The backward time loop as few kernels as possible: a bar that is one product and feeds one sum is
+    inlined there, ``y + a * b`` becomes ``torch.addcmul`` (``torch.add(..., alpha=c)`` for a number c), and
+    the input's bar is written straight into ``g_I[k]``."""
+    from snnspec.expr.nodes import Num
+
+    rows = []  # [target, sums, prods]; a prod is (bar, factor code, factor is a number)
+    for x, seeds, terms in plan.chain:
+        target = "g_I[k]" if x == "I" else (f"b_{x}" if x in start else f"{x}_bar")
+        sums = list(seeds) + [f"{c}_bar" for c, d, w in terms if d is None]
+        prods = [(f"{c}_bar", f"{d}[k]" if w else d, isinstance(partial_expr[d], Num)) for c, d, w in terms if d is not None]
+        rows.append([target, sums, prods])
+    uses: dict[str, int] = {}
+    for _, sums, prods in rows:
+        for name in sums + [p[0] for p in prods]:
+            uses[name] = uses.get(name, 0) + 1
+    defs: dict[str, list] = {}
+    for r in rows:  # only definitions earlier in this step may be inlined (b_* read at the top is last step's)
+        for name in list(r[1]):
+            d = defs.get(name)
+            if d is not None and uses.get(name) == 1 and not d[1] and len(d[2]) == 1 and not r[2]:
+                r[1].remove(name)
+                r[2].append(d[2][0])
+                d[0] = None  # drop the inlined line
+        defs[r[0]] = r
+    rows = [r for r in rows if r[0] is not None]
+    target_of_i = next((r for r in rows if r[0] == "g_I[k]"), None)
+    if target_of_i is not None and not target_of_i[2] and len(target_of_i[1]) == 1:
+        src = next((r for r in rows if r[0] == target_of_i[1][0]), None)
+        if src is not None:
+            src.append("g_I[k]")
+            rows.remove(target_of_i)
+    lines = []
+    for r in rows:
+        target, sums, prods = r[0], r[1], r[2]
+        out = r[3] if len(r) > 3 else ("g_I[k]" if target == "g_I[k]" else None)
+        o = f", out={out}" if out else ""
+        if len(sums) == 1 and len(prods) == 1:
+            a, b, is_num = prods[0]
+            code = f"torch.add({sums[0]}, {a}, alpha={b}{o})" if is_num else f"torch.addcmul({sums[0]}, {a}, {b}{o})"
+        elif not sums and len(prods) == 1 and not prods[0][2]:
+            code = f"torch.mul({prods[0][0]}, {prods[0][1]}{o})"
+        else:
+            code = " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) or "zero"
+            if out:
+                code = f"{out}.copy_({code})"
+        lines.append({"target": target if target != "g_I[k]" else "g_I_k", "code": code})
+    return lines
 
 
 def rule_context(e: ProjectionEdge) -> dict[str, Any]:
@@ -294,16 +400,27 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
                 terms.append(f"{src} @ {W}{b}")
         return terms
 
+    # one generated neuron function per (model, inlined constants)
+    variants: dict[tuple, str] = {}
+    pop_variant: dict[str, str] = {}
+    for p in pops.values():
+        key = (p.model.name, tuple(sorted(constants_of(p).items())))
+        if key not in variants:
+            n_same = sum(1 for k in variants if k[0] == p.model.name)
+            variants[key] = p.model.name if n_same == 0 else f"{p.model.name}_{n_same + 1}"
+        pop_variant[p.name] = variants[key]
+
     def pop_call(pop: PopulationNode, current: str, batched: bool) -> list[str]:
-        model = pop.model.name
-        params = ", ".join(f'P["{pop.name}__{p}"]' for p in pop.model.params)
+        model = pop_variant[pop.name]
+        consts = constants_of(pop)
+        params = ", ".join(f'P["{pop.name}__{p}"]' for p in pop.model.params if p not in consts)
         state = [f"{pop.name}__{v}" for v in pop.model.state]
         if batched:
             st_in = ", ".join(f'st["{s}"]' for s in state)
             outs = ", ".join(f'st["{s}"]' for s in state)
-            return [f'Y_{pop.name}, {outs} = neuron_{model}_window.apply({current}, tw, self.sg("{model}"), {st_in}{", " if params else ""}{params})']
+            return [f'Y_{pop.name}, {outs} = neuron_{model}_window.apply({current}, tw, self.sg("{pop.model.name}"), {st_in}{", " if params else ""}{params})']
         outs = ", ".join(state)
-        return [f'y_{pop.name}, {outs} = neuron_{model}_step({current}, t.unsqueeze(-1), *self.sg("{model}"), {", ".join(state)}{", " if params else ""}{params})']
+        return [f'y_{pop.name}, {outs} = neuron_{model}_step({current}, t.unsqueeze(-1), *self.sg("{pop.model.name}"), {", ".join(state)}{", " if params else ""}{params})']
 
     def batched_task(task: str, out: list[str]) -> None:
         kind, name = task.split(":", 1)
@@ -373,6 +490,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
 
     outputs = {name: window_of(o["node"]) for name, o in g.graph["outputs"].items()}
     neurons_used = {p.model.name: p.model for p in pops.values()}
+    pops_by_model = neurons_used
     learnable = {m: {k for k, pd in next(p for p in pops.values() if p.model.name == m).params.items() if pd.learnable}
                  for m in neurons_used}
     rules = {e.rule.name: rule_context(e) for e in projs if e.rule is not None}
@@ -394,7 +512,8 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
     }
     return {
         "name": ir.name,
-        "neurons": [neuron_context(d, learnable[m], exact) for m, d in neurons_used.items()],
+        "neurons": [neuron_context(pops_by_model[key[0]], learnable[key[0]], exact, dict(key[1]), name)
+                    for key, name in variants.items()],
         "rules": list(rules.values()),
         "meta": meta,
         "before": net.lines_before,
