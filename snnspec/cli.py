@@ -92,17 +92,29 @@ def compile_(
     spec: SpecArg,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: build/<spec name>)")] = None,
     png: Annotated[bool, typer.Option("--png/--no-png", help="draw the graph to graph.png")] = True,
+    backend: Annotated[list[str], typer.Option("--backend", "-b", help="generate code for this backend (repeatable): torch")] = ["torch"],
 ) -> None:
-    """Compile a network spec: write the IR (ir.json, graph.dot, graph.png) and summary.txt to the folder."""
+    """Compile a network spec: write the IR (ir.json, graph.dot, graph.png), summary.txt and, per backend,
+    the generated code (torch/<name>.py) to the folder."""
 
     @_guard
     def body() -> None:
+        from snnspec.api import BACKENDS, generate_code
         from snnspec.ir.build import build_ir
-        from snnspec.ir.export import write_outputs
+        from snnspec.ir.export import write_outputs, write_text
 
+        for b in backend:
+            if b not in BACKENDS:
+                _fail(f"error: unknown backend '{b}' (available: {', '.join(BACKENDS)})")
         ir = build_ir(spec)
         folder = out if out is not None else Path("build") / ir.name
         written, summary, notes = write_outputs(ir, folder, png=png)
+        for b in backend:
+            code, _ = generate_code(ir, b)
+            (folder / b).mkdir(exist_ok=True)
+            target = folder / b / f"{ir.name}.py"
+            write_text(target, code)
+            written.append(target)
         typer.echo(summary)
         for note in notes:
             typer.echo(f"note: {note}", err=True)

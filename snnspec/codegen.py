@@ -263,17 +263,20 @@ class RuleProgram:
     weight: str  # SSA name of W at the end
 
 
-def rule_program(rule: RuleDef) -> RuleProgram:
+def rule_program(rule: RuleDef, constants: dict[str, float] | None = None) -> RuleProgram:
+    """Lower a rule to SSA; ``constants`` are parameters inlined as numbers."""
+    constants = constants or {}
     cur: dict[str, str] = {v: f"{v}__0" for v in rule.state}
     cur["W"] = "W__0"
     version = {v: 0 for v in cur}
     start = dict(cur)
     forward: list[Assign] = []
     base: dict[str, Node | str] = {"s_pre": "s_pre", "s_post": "s_post", "t": "t"}
-    base.update({p: p for p in rule.params})
+    base.update({p: p for p in rule.params if p not in constants})
+    base.update({p: Num(0, v) for p, v in constants.items()})
     base.update({m: m for m in rule.modulators})
     for name, expr in rule.schedules.items():
-        forward.append(Assign(name, simplify(rename(expr, {"t": "t"}))))
+        forward.append(Assign(name, simplify(rename(expr, {"t": "t", **{p: Num(0, v) for p, v in constants.items()}}))))
         base[name] = name
     for q in rule.update:
         expr = simplify(rename(q.eq.expr, {**base, **cur}))

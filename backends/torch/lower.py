@@ -239,17 +239,25 @@ def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> l
     return lines
 
 
-def rule_context(e: ProjectionEdge) -> dict[str, Any]:
+def rule_constants(e: ProjectionEdge) -> dict[str, float]:
+    """Rule parameters of ``e`` fixed at compile time: not learnable, one value per projection."""
+    return {k: float(p.value) for k, p in e.rule_params.items()
+            if not p.learnable and p.scope == "projection" and p.init is None and p.value is not None}
+
+
+def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any]:
     assert e.rule is not None
-    prog: RuleProgram = rule_program(e.rule)
+    consts = rule_constants(e)
+    prog: RuleProgram = rule_program(e.rule, consts)
     pr = TorchPrinter(keep={"s_pre", "s_post", "t"})
     return {
-        "name": e.rule.name,
+        "name": variant or e.rule.name,
+        "constants": consts,
         "doc": e.rule.doc.strip().replace("\n", " "),
         "start": [prog.start[v] for v in e.rule.state] + ["W__0"],
         "state": list(e.rule.state),
         "modulators": [mangle(m) for m in e.rule.modulators],
-        "params": [mangle(p) for p in e.rule.params],
+        "params": [mangle(p) for p in e.rule.params if p not in consts],
         "forward": [{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in prog.forward],
         "final": [prog.final[v] for v in e.rule.state] + [prog.weight],
         "equations": [q.eq.text for q in e.rule.update],
@@ -410,6 +418,17 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
             variants[key] = p.model.name if n_same == 0 else f"{p.model.name}_{n_same + 1}"
         pop_variant[p.name] = variants[key]
 
+    rule_variants: dict[tuple, str] = {}
+    rule_variant: dict[str, str] = {}
+    for e in projs:
+        if e.rule is None:
+            continue
+        key = (e.rule.name, tuple(sorted(rule_constants(e).items())))
+        if key not in rule_variants:
+            n_same = sum(1 for k in rule_variants if k[0] == e.rule.name)
+            rule_variants[key] = e.rule.name if n_same == 0 else f"{e.rule.name}_{n_same + 1}"
+        rule_variant[e.name] = rule_variants[key]
+
     def pop_call(pop: PopulationNode, current: str, batched: bool) -> list[str]:
         model = pop_variant[pop.name]
         consts = constants_of(pop)
@@ -472,9 +491,9 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
                     shaped = {"pre": f"{sl}.unsqueeze(-1)", "post": f"{sl}.unsqueeze(-2)", "projection": f"{sl}.unsqueeze(-1)",
                               "synapse": f"{sl}.reshape(-1, {e.pre}, {e.post})"}[index]
                     kw.append(f"{mangle(m)}={shaped}")
-                kw += [f'{mangle(p)}=P["{e.name}__{p}"]' for p in e.rule.params]
+                kw += [f'{mangle(p)}=P["{e.name}__{p}"]' for p in e.rule.params if p not in rule_constants(e)]
                 outs = [f"{e.name}__{v}" for v in e.rule.state] + [f"W_new_{e.name}"]
-                body.append(f"{', '.join(outs)} = rule_{e.rule.name}({', '.join(args)}, {', '.join(kw)})")
+                body.append(f"{', '.join(outs)} = rule_{rule_variant[e.name]}({', '.join(args)}, {', '.join(kw)})")
                 body.append(f'{e.name}__dW = W_new_{e.name} - P["{e.name}__W"]')
                 net.carry += [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
         for e in projs:
@@ -493,7 +512,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
     pops_by_model = neurons_used
     learnable = {m: {k for k, pd in next(p for p in pops.values() if p.model.name == m).params.items() if pd.learnable}
                  for m in neurons_used}
-    rules = {e.rule.name: rule_context(e) for e in projs if e.rule is not None}
+    rules = {rule_variant[e.name]: rule_context(e, rule_variant[e.name]) for e in projs if e.rule is not None}
     modules_meta = {m.name: m.to_dict() for m in ir.nodes("module")}
     needed_inputs = sorted({s for m in ir.nodes("module") for s in m.sources if ir.node(s).kind == "input"} |
                            {e.source for e in projs if ir.node(e.source).kind == "input"} |

@@ -156,7 +156,8 @@ def summary_table(ir: IR) -> str:
     return "\n".join(out)
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def write_text(path: Path, text: str) -> None:
+    """Write a file atomically (a reader never sees half of it)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as f:
@@ -183,7 +184,7 @@ def write_outputs(ir: IR, folder: Path, png: bool = True) -> tuple[list[Path], s
     dot_text = to_dot(ir)
     summary = summary_table(ir)
     for name, text in (("ir.json", json.dumps(to_json_dict(ir), indent=1) + "\n"), ("graph.dot", dot_text), ("summary.txt", summary + "\n")):
-        _atomic_write(folder / name, text)
+        write_text(folder / name, text)
         written.append(folder / name)
     if png:
         note = write_png(ir, dot_text, folder / "graph.png")
