@@ -247,6 +247,33 @@ def _adjoint(prog: NeuronProgram, learnable: set[str]) -> None:
     prog.grad_params = sorted(param_terms)
 
 
+@dataclass
+class BarTerm:
+    """``x_bar = term`` (first contribution) or ``x_bar = x_bar + term``; ``term`` is reduced to x's shape."""
+
+    var: str
+    term: Node
+    accumulate: bool
+
+
+def straight_adjoint(forward: list[Assign], outputs: list[str], wrt: set[str]) -> tuple[list[BarTerm], set[str]]:
+    """Reverse pass of straight-line SSA code: ``x̄ += ȳ · ∂y/∂x`` for every x in ``wrt``. The bars of
+    ``outputs`` are given; returns the contributions in order and the names that end up with a bar."""
+    defined = set(outputs)
+    lines: list[BarTerm] = []
+    for a in reversed(forward):
+        if a.target not in defined:
+            continue
+        ybar = Sym(0, f"{a.target}_bar")
+        for x in sorted({sy.name for sy in a.expr.symbols()} & wrt):
+            d = diff(a.expr, x)
+            if isinstance(d, Num) and d.value == 0:
+                continue
+            lines.append(BarTerm(x, mul(ybar, d), x in defined))
+            defined.add(x)
+    return lines, defined
+
+
 def used_symbols(nodes: list[Node]) -> set[str]:
     return {s.name for n in nodes for s in n.symbols()}
 

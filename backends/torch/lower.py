@@ -16,7 +16,7 @@ from typing import Any
 
 import networkx as nx
 
-from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program
+from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program, straight_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
 from snnspec.ir.passes import task_graph
@@ -250,7 +250,48 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     consts = rule_constants(e)
     prog: RuleProgram = rule_program(e.rule, consts)
     pr = TorchPrinter(keep={"s_pre", "s_post", "t"})
+    start = [prog.start[v] for v in e.rule.state] + ["W__0"]
+    final = [prog.final[v] for v in e.rule.state] + [prog.weight]
+    mods = list(e.rule.modulators)
+    params = [p for p in e.rule.params if p not in consts]
+    inputs = start + ["s_pre", "s_post", "t"] + mods + params
+    wrt = set(inputs) - {"t"} | {a.target for a in prog.forward}
+    lines, has_bar = straight_adjoint(prog.forward, list(dict.fromkeys(final)), wrt)
+    # dead-code elimination: keep the contributions that reach an input's bar, and the forward values they read
+    live = {x for x in inputs if x != "t"}
+    kept = []
+    for b in reversed(lines):
+        if b.var in live:
+            kept.append(b)
+            live |= {sy.name.removesuffix("_bar") for sy in b.term.symbols()}
+    lines = kept[::-1]
+    has_bar = {b.var for b in lines} | set(final)
+    need_fwd = {sy.name for b in lines for sy in b.term.symbols()} | {b.var for b in lines}
+    recompute = []
+    for a in reversed(prog.forward):
+        if a.target in need_fwd:
+            recompute.append(a)
+            need_fwd |= {sy.name for sy in a.expr.symbols()}
+    recompute = recompute[::-1]
+    adjoint = []
+    for b in lines:
+        x = pr.sym(b.var)
+        term = f"rt.sum_to({pr(b.term)}, {x}.shape)"
+        adjoint.append({"target": f"{x}_bar", "code": f"{x}_bar + {term}" if b.accumulate else term})
+    # an output that is also an input (a state no equation changes) passes its bar straight through
+    grads = []
+    for i, x in enumerate(inputs):
+        if x in has_bar and x != "t":
+            grads.append(f"rt.sum_to({pr.sym(x)}_bar, {pr.sym(x)}.shape) if ctx.needs_input_grad[{i}] else None")
+        else:
+            grads.append("None")
     return {
+        "inputs": [pr.sym(x) for x in inputs],
+        "n_inputs": len(inputs),
+        "adjoint": adjoint,
+        "grads": grads,
+        "seed_finals": [(pr.sym(f), i, pr.sym(start[i])) for i, f in enumerate(final) if f in live],
+        "recompute": [{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in recompute],
         "name": variant or e.rule.name,
         "constants": consts,
         "doc": e.rule.doc.strip().replace("\n", " "),
