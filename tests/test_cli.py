@@ -55,8 +55,11 @@ def test_usage_error_exits_2() -> None:
 def test_compile_writes_ir(tmp_path: Path) -> None:
     r = run("compile", "specs/sma.yaml", "-o", str(tmp_path / "sma"))
     assert r.returncode == 0, r.stderr
-    for name in ("ir.json", "graph.dot", "graph.png", "summary.txt"):
+    for name in ("ir.json", "graph.dot", "graph.png", "summary.txt", "torch/sma.py"):
         assert (tmp_path / "sma" / name).stat().st_size > 0
+    code = (tmp_path / "sma" / "torch" / "sma.py").read_text()
+    compile(code, "sma.py", "exec")  # the generated module is valid Python
+    assert "class Network(rt.Runtime):" in code and "def rule_dual_eligibility(" in code
     assert "MACs per step" in r.stdout
     data = json.loads((tmp_path / "sma" / "ir.json").read_text())
     assert data["graph"]["cost"]["plastic_synapses"] == 8192
@@ -90,10 +93,12 @@ def test_help_answers() -> None:
 
 
 def test_no_torch_or_mujoco_and_fast() -> None:
-    """validate and compile import neither torch nor mujoco; a cold process stays well under the budget."""
+    """validate and compile (code generation included) import neither torch nor mujoco; a cold process stays
+    well under the budget."""
     code = (
         "import sys, time; t=time.perf_counter(); from snnspec.cli import app; "
-        "from snnspec.ir.build import build_ir; build_ir('specs/sma.yaml'); "
+        "from snnspec.ir.build import build_ir; from snnspec.api import generate_code; "
+        "generate_code(build_ir('specs/sma.yaml'), 'torch'); "
         "assert 'torch' not in sys.modules and 'mujoco' not in sys.modules, sorted(m for m in sys.modules if m in ('torch','mujoco')); "
         "print(time.perf_counter()-t)"
     )
