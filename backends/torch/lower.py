@@ -162,8 +162,10 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
         param_grads.append((mangle(p), " + ".join(parts)))
     saved = [n for n in plan.saved if n not in start and win(n) != "OUT"]
+    uses_t = any("t" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind != "spike")
     return {
         "name": variant or model.name,
+        "uses_t": uses_t,
         "model": model.name,
         "constants": constants or {},
         "doc": model.doc.strip().replace("\n", " "),
