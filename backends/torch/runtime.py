@@ -22,7 +22,7 @@ Tensor = torch.Tensor
 def surrogate_grad(x: Tensor, kind: str, slope: float) -> Tensor:
     """σ'(x), the pseudo-derivative of the spike step H(x)."""
     if kind in ("fast_sigmoid", "superspike"):  # SuperSpike's is the fast sigmoid's derivative
-        return 1.0 / (slope * x.abs() + 1.0) ** 2
+        return x.abs().mul_(slope).add_(1.0).reciprocal_().square_()  # 1 / (slope |x| + 1)^2, one buffer
     if kind == "atan":
         return (slope / 2.0) / (1.0 + (math.pi / 2.0 * slope * x) ** 2)
     if kind == "sigmoid" or kind == "smooth":
