@@ -75,9 +75,10 @@ def load_module(ir: IR, backend: str = "torch", **options: Any) -> Any:
 def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any = "cpu", seed: int = 0, **options: Any) -> Any:
     """Compile ``spec`` for ``backend`` and build the model.
 
-    Torch options: ``dtype`` (default float32), ``surrogate`` (override every model's surrogate; ``"smooth"``
-    runs the sigmoid forward and keeps the gradient through resets, so gradients are exact: for checks), ``checkpoint_steps`` (segment length of the
-    checkpointed plastic loop; 0 keeps the whole graph)."""
+    Torch options: ``dtype`` (default float32); ``surrogate`` (override every model's surrogate; ``"smooth"``
+    runs the sigmoid forward and keeps the gradient through resets, so gradients are exact: for checks);
+    ``checkpoint_steps`` (segment length of the checkpointed stepped loop; 0 keeps the whole graph; default:
+    checkpoint only windows too large for ``model.checkpoint_budget``)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
     surrogate = options.pop("surrogate", None)
     module = load_module(ir, backend, exact=surrogate == "smooth")

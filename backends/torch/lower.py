@@ -265,10 +265,13 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     for b in reversed(lines):
         if b.var in live:
             kept.append(b)
-            live |= {sy.name.removesuffix("_bar") for sy in b.term.symbols()}
+            live |= {sy.name.removesuffix("_bar") for sy in b.term.symbols() if sy.name.endswith("_bar")}
     lines = kept[::-1]
     has_bar = {b.var for b in lines} | set(final)
     need_fwd = {sy.name for b in lines for sy in b.term.symbols()} | {b.var for b in lines}
+    # outputs the backward reads are saved (they are the next step's inputs anyway: no extra memory)
+    saved_outputs = [f for f in dict.fromkeys(final) if f in need_fwd and f not in inputs]
+    need_fwd -= set(saved_outputs)
     recompute = []
     for a in reversed(prog.forward):
         if a.target in need_fwd:
@@ -276,10 +279,17 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
             need_fwd |= {sy.name for sy in a.expr.symbols()}
     recompute = recompute[::-1]
     adjoint = []
+    from snnspec.expr.nodes import Unary
+
     for b in lines:
         x = pr.sym(b.var)
-        term = f"rt.sum_to({pr(b.term)}, {x}.shape)"
-        adjoint.append({"target": f"{x}_bar", "code": f"{x}_bar + {term}" if b.accumulate else term})
+        negative = isinstance(b.term, Unary) and b.term.op == "-"
+        term = f"rt.sum_to({pr(b.term.operand if negative else b.term)}, {x}.shape)"  # reduce, then negate
+        if b.accumulate:
+            code = f"{x}_bar {'-' if negative else '+'} {term}"
+        else:
+            code = f"-{term}" if negative else term
+        adjoint.append({"target": f"{x}_bar", "code": code})
     # an output that is also an input (a state no equation changes) passes its bar straight through
     grads = []
     for i, x in enumerate(inputs):
@@ -293,6 +303,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "adjoint": adjoint,
         "grads": grads,
         "seed_finals": [(pr.sym(f), i, pr.sym(start[i])) for i, f in enumerate(final) if f in live],
+        "saved_outputs": [pr.sym(f) for f in saved_outputs],
         "recompute": [{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in recompute],
         "name": variant or e.rule.name,
         "constants": consts,
@@ -570,6 +581,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
         "needed_inputs": needed_inputs,
         "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
         "synapse_state": synapse_state,
+        "synapse_elements": sum(e.pre * e.post for e in projs if e.rule is not None),
         "surrogates": {m: list(neuron_context(d, set())["surrogate"]) for m, d in neurons_used.items()},
     }
     return {

@@ -223,7 +223,10 @@ class Runtime(nn.Module):
     a step, ``[T, B, size]`` for a window (``[..., history, size]`` for windowed inputs)."""
 
     META: dict[str, Any] = {}
-    checkpoint_steps: int = 5
+    #: segment length of the checkpointed stepped loop; None: checkpoint only when the window's per-synapse
+    #: activations would exceed ``checkpoint_budget`` bytes (recomputation costs a second forward pass)
+    checkpoint_steps: int | None = None
+    checkpoint_budget: int = 2 << 30
 
     def __init__(self, device: str | torch.device = "cpu", dtype: torch.dtype = torch.float32, seed: int = 0,
                  surrogate: str | None = None) -> None:
@@ -337,7 +340,15 @@ class Runtime(nn.Module):
     def _loop(self, body: Any, T: int, carry: tuple[Tensor, ...], win: tuple[Tensor, ...]) -> tuple[tuple[Tensor, ...], list[Tensor]]:
         """Step ``body(k, carry, win) -> (carry, outs)`` over the window, checkpointing segments under autograd
         so backpropagation through the plastic weights keeps only the segment boundaries."""
-        seg = self.checkpoint_steps if (torch.is_grad_enabled() and self.checkpoint_steps) else T
+        seg = T
+        if torch.is_grad_enabled():
+            if self.checkpoint_steps is None:
+                ref = carry[0] if carry else None
+                batch = ref.shape[0] if ref is not None else 1
+                per_step = batch * self.META.get("synapse_elements", 0) * 4 * 4  # ~4 live synapse tensors a step
+                seg = 5 if per_step * T > self.checkpoint_budget else T
+            elif self.checkpoint_steps:
+                seg = self.checkpoint_steps
 
         def segment(k0: int, k1: int, *flat: Tensor):
             c = flat

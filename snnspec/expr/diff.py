@@ -47,6 +47,10 @@ def mul(a: Node, b: Node) -> Node:
         return neg(b)
     if _is(b, -1):
         return neg(a)
+    if isinstance(a, Unary) and a.op == "-":  # pull signs out: -(a b) is one negation of the result
+        return neg(mul(a.operand, b))
+    if isinstance(b, Unary) and b.op == "-":
+        return neg(mul(a, b.operand))
     return fold(Binary(0, "*", a, b))
 
 
