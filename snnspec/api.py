@@ -78,14 +78,16 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     Torch options: ``dtype`` (default float32); ``surrogate`` (override every model's surrogate; ``"smooth"``
     runs the sigmoid forward and keeps the gradient through resets, so gradients are exact: for checks);
     ``checkpoint_steps`` (segment length of the checkpointed stepped loop; 0 keeps the whole graph; default:
-    checkpoint only windows too large for ``model.checkpoint_budget``)."""
+    checkpoint only windows too large for ``model.checkpoint_budget``); ``compile`` (hand the plasticity kernels
+    to ``torch.compile``: much faster plastic steps after a compile of some seconds)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
     surrogate = options.pop("surrogate", None)
     module = load_module(ir, backend, exact=surrogate == "smooth")
     import torch
 
     ckpt = options.pop("checkpoint_steps", None)
-    model = module.Network(device=device, dtype=options.pop("dtype", torch.float32), seed=seed, surrogate=surrogate)
+    model = module.Network(device=device, dtype=options.pop("dtype", torch.float32), seed=seed, surrogate=surrogate,
+                           compile=bool(options.pop("compile", False)))
     if options:
         raise TypeError(f"unknown options {sorted(options)}")
     if ckpt is not None:

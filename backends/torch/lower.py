@@ -297,7 +297,14 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
             grads.append(f"rt.sum_to({pr.sym(x)}_bar, {pr.sym(x)}.shape) if ctx.needs_input_grad[{i}] else None")
         else:
             grads.append("None")
+    grads_plain = []
+    for x in inputs:
+        if x in has_bar and x != "t":
+            grads_plain.append(f"rt.sum_to({pr.sym(x)}_bar, {pr.sym(x)}.shape)")
+        else:
+            grads_plain.append("None")
     return {
+        "grads_plain": grads_plain,
         "inputs": [pr.sym(x) for x in inputs],
         "n_inputs": len(inputs),
         "adjoint": adjoint,

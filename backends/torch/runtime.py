@@ -229,8 +229,10 @@ class Runtime(nn.Module):
     checkpoint_budget: int = 2 << 30
 
     def __init__(self, device: str | torch.device = "cpu", dtype: torch.dtype = torch.float32, seed: int = 0,
-                 surrogate: str | None = None) -> None:
+                 surrogate: str | None = None, compile: bool = False) -> None:
         super().__init__()
+        if compile:
+            self.compile_kernels()
         meta = self.META
         self.surrogate_override = surrogate  # "smooth": sigmoid forward everywhere (for gradient checks)
         gen = torch.Generator().manual_seed(seed)
@@ -260,6 +262,18 @@ class Runtime(nn.Module):
                 self.mods[name] = Constant(m, gen)
         self.to(device=device, dtype=dtype)
         self._dtype = dtype
+
+    def compile_kernels(self) -> None:
+        """Hand the plasticity kernels of this generated module to ``torch.compile`` (fused loops: far fewer
+        passes over the per-sample weights; the first call compiles, which takes seconds)."""
+        import sys
+
+        kernels = getattr(sys.modules[type(self).__module__], "KERNELS", {})
+        for name, fn in list(kernels.items()):
+            if not getattr(fn, "_snnspec_compiled", False):
+                compiled = torch.compile(fn, dynamic=False)
+                compiled._snnspec_compiled = True
+                kernels[name] = compiled
 
     # -- parameters ---------------------------------------------------------------------------
     def tensors(self) -> dict[str, Tensor]:
