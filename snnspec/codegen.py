@@ -291,13 +291,18 @@ class RuleProgram:
 
 
 def rule_program(rule: RuleDef, constants: dict[str, float] | None = None) -> RuleProgram:
-    """Lower a rule to SSA; ``constants`` are parameters inlined as numbers."""
+    """Lower a rule to SSA; ``constants`` are parameters inlined as numbers.
+
+    The weights enter as the learned ``W0`` plus the per-sample deviation ``dW__0`` and leave as the new
+    deviation ``dW__1`` (``W__0 = W0 + dW__0`` first, ``dW__1 = W__n - W0`` last), so a backend keeps only
+    ``dW`` per sample and the gradient reaches ``W0``."""
     constants = constants or {}
     cur: dict[str, str] = {v: f"{v}__0" for v in rule.state}
     cur["W"] = "W__0"
     version = {v: 0 for v in cur}
-    start = dict(cur)
-    forward: list[Assign] = []
+    start = {v: f"{v}__0" for v in rule.state}
+    start["W"] = "dW__0"
+    forward: list[Assign] = [Assign("W__0", Binary(0, "+", Sym(0, "W0"), Sym(0, "dW__0")))]
     base: dict[str, Node | str] = {"s_pre": "s_pre", "s_post": "s_post", "t": "t"}
     base.update({p: p for p in rule.params if p not in constants})
     base.update({p: Num(0, v) for p, v in constants.items()})
@@ -311,7 +316,30 @@ def rule_program(rule: RuleDef, constants: dict[str, float] | None = None) -> Ru
         name = f"{q.eq.target}__{version[q.eq.target]}"
         forward.append(Assign(name, expr))
         cur[q.eq.target] = name
-    return RuleProgram(rule, start, forward, dict(cur), cur["W"])
+    forward.append(Assign("dW__1", Binary(0, "-", Sym(0, cur["W"]), Sym(0, "W0"))))
+    _fold_additive_weight(forward)
+    final = {v: cur[v] for v in rule.state}
+    final["W"] = "dW__1"
+    return RuleProgram(rule, start, forward, final, "dW__1")
+
+
+def _fold_additive_weight(forward: list[Assign]) -> None:
+    """``W__1 = W__0 + Δ`` with ``W__0 = W0 + dW__0`` read nowhere else is ``dW__1 = dW__0 + Δ``: two passes
+    over the per-sample weights fewer, and exact."""
+    ws = [a for a in forward if a.target.startswith("W__")]
+    if len(ws) != 2:
+        return
+    w0, w1 = ws
+    e = w1.expr
+    if not (isinstance(e, Binary) and e.op == "+" and isinstance(e.left, Sym) and e.left.name == "W__0"):
+        return
+    readers = [a for a in forward if a is not w1 and "W__0" in {x.name for x in a.expr.symbols()}]
+    if readers or "W__0" in {x.name for x in e.right.symbols()}:
+        return
+    forward.remove(w0)
+    last = forward[-1]
+    forward.remove(w1)
+    forward[forward.index(last)] = Assign("dW__1", Binary(0, "+", Sym(0, "dW__0"), e.right))
 
 
 __all__ = ["Printer", "NeuronProgram", "RuleProgram", "neuron_program", "rule_program", "render", "spec_hash"]

@@ -252,11 +252,11 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     consts = rule_constants(e)
     prog: RuleProgram = rule_program(e.rule, consts)
     pr = TorchPrinter(keep={"s_pre", "s_post", "t"})
-    start = [prog.start[v] for v in e.rule.state] + ["W__0"]
+    start = [prog.start[v] for v in e.rule.state] + ["dW__0"]
     final = [prog.final[v] for v in e.rule.state] + [prog.weight]
     mods = list(e.rule.modulators)
     params = [p for p in e.rule.params if p not in consts]
-    inputs = start + ["s_pre", "s_post", "t"] + mods + params
+    inputs = start + ["W0", "s_pre", "s_post", "t"] + mods + params
     wrt = set(inputs) - {"t"} | {a.target for a in prog.forward}
     lines, has_bar = straight_adjoint(prog.forward, list(dict.fromkeys(final)), wrt)
     # dead-code elimination: keep the contributions that reach an input's bar, and the forward values they read
@@ -315,7 +315,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "name": variant or e.rule.name,
         "constants": consts,
         "doc": e.rule.doc.strip().replace("\n", " "),
-        "start": [prog.start[v] for v in e.rule.state] + ["W__0"],
+        "start": [prog.start[v] for v in e.rule.state] + ["dW__0"],
         "state": list(e.rule.state),
         "modulators": [mangle(m) for m in e.rule.modulators],
         "params": [mangle(p) for p in e.rule.params if p not in consts],
@@ -463,7 +463,8 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
             if e.delay:
                 terms.append(f"{e.name}__delay @ {W}{b}")
             elif e.plastic:
-                terms.append(f"torch.bmm({local_of(e.source)}.unsqueeze(1), W_{e.name}).squeeze(1){b}")
+                src = local_of(e.source)
+                terms.append(f"{src} @ {W} + torch.bmm({src}.unsqueeze(1), {e.name}__dW).squeeze(1){b}")
             else:
                 src = window_of(e.source) if batched else local_of(e.source)
                 terms.append(f"{src} @ {W}{b}")
@@ -528,11 +529,6 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
             elif kind == "population":
                 pop = pops[name]
                 body.append(f"# population {name}: {pop.model.name} x {pop.size}")
-                for e in projs:
-                    if e.target == name and e.plastic:
-                        body.append(f'W_{e.name} = P["{e.name}__W"] + {e.name}__dW')
-                        if e.density < 1.0:
-                            body.append(f'W_{e.name} = W_{e.name} * self.{e.name}__W__mask')
                 terms = current_terms(pop, batched=False)
                 body.append(f"I_{name} = " + " + ".join(terms))
                 body.extend(pop_call(pop, f"I_{name}", batched=False))
@@ -542,9 +538,9 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
                 e = next(x for x in projs if x.name == name)
                 assert e.rule is not None
                 body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
-                args = [f"{e.name}__{v}" for v in e.rule.state] + [f"W_{e.name}"]
+                args = [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
                 src = local_of(e.source)
-                kw = [f"s_pre={src}.unsqueeze(-1)", f"s_post=y_{e.target}.unsqueeze(-2)", "t=t.view(-1, 1, 1)"]
+                kw = [f'W0=P["{e.name}__W"]', f"s_pre={src}.unsqueeze(-1)", f"s_post=y_{e.target}.unsqueeze(-2)", "t=t.view(-1, 1, 1)"]
                 for m, index in e.rule.modulators.items():
                     r = routes[f"{e.name}.{m}"]
                     mod = local_of(r.source)
@@ -553,9 +549,10 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
                               "synapse": f"{sl}.reshape(-1, {e.pre}, {e.post})"}[index]
                     kw.append(f"{mangle(m)}={shaped}")
                 kw += [f'{mangle(p)}=P["{e.name}__{p}"]' for p in e.rule.params if p not in rule_constants(e)]
-                outs = [f"{e.name}__{v}" for v in e.rule.state] + [f"W_new_{e.name}"]
+                outs = [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
                 body.append(f"{', '.join(outs)} = rule_{rule_variant[e.name]}({', '.join(args)}, {', '.join(kw)})")
-                body.append(f'{e.name}__dW = W_new_{e.name} - P["{e.name}__W"]')
+                if e.density < 1.0:  # pruned synapses stay at zero
+                    body.append(f"{e.name}__dW = {e.name}__dW * self.{e.name}__W__mask")
                 net.carry += [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
         for e in projs:
             if e.delay:

@@ -357,3 +357,9 @@ class SpecFile(Model):
     rules: dict[Name, Rule] = {}
     schedules: dict[Name, Schedule] = {}
     network: Network | None = None
+    quantization: "Quantization | None" = Field(None, description="fixed-point profile (snnspec/spec/quant.py)")
+
+
+from snnspec.spec.quant import Quantization  # noqa: E402  (quant.py builds on Model and Name above)
+
+SpecFile.model_rebuild()

@@ -1,0 +1,796 @@
+"""Lower the graph IR to the fixed-point NumPy backend: integer programs, rendered to one readable module.
+
+Every value of a step is an ``int64`` NumPy array ``x`` standing for ``x / 2**frac``. Each SSA value of
+the programs of :mod:`snnspec.codegen` gets a format, inferred bottom-up (:class:`FixedPrinter`):
+variables have their declared format (the spec's ``quantization`` profile), constants a mantissa of the
+profile's constant bits with their own exponent, products keep the finer of their operands' (or the
+target's) fractional bits after an arithmetic shift with the declared rounding, sums align their operands
+by exact left shifts. Every assignment to a variable is rescaled to its format and then saturated,
+wrapped or checked (counted per variable). Expressions in ``t`` alone (schedules such as η(t)) become
+quantised tables over t = 1..t_max. The exact rules are in ``docs/fixed-backend.md``.
+
+``mode="float"`` prints the same programs as plain float64 NumPy (the float reference of the benchmark
+and of the float-vs-fixed tests).
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from snnspec.codegen import Printer, neuron_program, render, rule_program
+from snnspec.errors import SpecError  # noqa: F401  (raised through SourceFile.error)
+from snnspec.expr.evaluate import evaluate
+from snnspec.expr.nodes import Binary, Call, Compare, Logic, Node, Num, Sym, Unary
+from snnspec.ir.build import IR
+from snnspec.ir.nodes import PopulationNode, ProjectionEdge
+from snnspec.spec.quant import CLASSES, resolve_profile
+
+TEMPLATES = Path(__file__).parent / "templates"
+RESERVED = {"np", "rt", "math", "self", "P", "X", "st", "ST", "T", "k", "t", "tc", "rng", "tag", "I", "s", "arg",
+            "TAB", "mode"}
+MAX_MAG = 62  # an int64 intermediate keeps |x| < 2**62
+RULE_SCOPE_SHAPE = {"projection": lambda e: [1, 1], "pre": lambda e: [e.pre, 1], "post": lambda e: [1, e.post],
+                    "synapse": lambda e: [e.pre, e.post]}
+
+
+def mangle(name: str) -> str:
+    return name + "_" if keyword.iskeyword(name) or name in RESERVED else name
+
+
+# ----------------------------------------------------------------------------------------- formats
+@dataclass(frozen=True)
+class Fmt:
+    """A resolved variable format: ``bits`` (with the sign bit when ``signed``), ``frac``, overflow policy."""
+
+    bits: int
+    frac: int
+    signed: bool
+    overflow: str
+    cls: str
+
+    @property
+    def lo(self) -> int:
+        return -(1 << (self.bits - 1)) if self.signed else 0
+
+    @property
+    def hi(self) -> int:
+        return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
+
+    @property
+    def mag(self) -> int:
+        return self.bits - 1 if self.signed else self.bits
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"class": self.cls, "bits": self.bits, "frac": self.frac, "signed": self.signed,
+                "overflow": self.overflow, "lo": self.lo, "hi": self.hi}
+
+
+def int_bits(bound: float) -> int:
+    """Integer bits e with bound < 2**e (0 for a zero bound)."""
+    if bound <= 0 or not math.isfinite(bound):
+        return 0
+    return math.floor(math.log2(bound)) + 1
+
+
+def init_bound(init: Any, fan_in: int = 1) -> float:
+    """The largest magnitude an init can draw (normal: |mean| + 4 std; beyond that saturates)."""
+    a, s = init.args, abs(float(init.scale))
+    if init.dist == "constant":
+        return abs(a["value"]) * s
+    if init.dist == "uniform":
+        return max(abs(a["low"]), abs(a["high"])) * s
+    if init.dist == "normal":
+        return (abs(a["mean"]) + 4 * abs(a["std"])) * s
+    return float(a.get("gain", 1.0)) / math.sqrt(max(fan_in, 1)) * s
+
+
+class Profile:
+    """The resolved profile of a network and the format of each of its variables."""
+
+    def __init__(self, ir: IR) -> None:
+        self.data, self.src, self.where = resolve_profile(ir.spec)
+        self.rounding: str = self.data["rounding"]
+        self.overflow: str = self.data["overflow"]
+        self.seed: int = self.data["seed"]
+        self.t_max: int = self.data["t_max"]
+        self.const_bits: int = self.data["constant"].bits
+        self.used: dict[str, Fmt] = {}
+
+    def fmt(self, key: str, cls: str, bound: float | None = None) -> Fmt:
+        f = self.data["variables"].get(key) or self.data[cls]
+        frac = f.frac
+        if frac is None:
+            frac = (f.bits - 1 if f.signed else f.bits) - int_bits(bound if bound is not None else 1.0)
+        out = Fmt(f.bits, frac, f.signed, f.overflow or self.overflow, cls)
+        self.used[key] = out
+        return out
+
+    def check_variables(self) -> None:
+        for key in self.data["variables"]:
+            if key not in self.used:
+                from snnspec.errors import did_you_mean
+
+                raise self.src.error(self.where + ("variables", key), f"unknown variable '{key}' in the quantisation "
+                                     f"profile{did_you_mean(key, self.used)}", key=True)
+
+
+# ---------------------------------------------------------------------------------------- printing
+@dataclass
+class Val:
+    """An int64 expression standing for code / 2**frac, with |code| < 2**mag."""
+
+    code: str
+    frac: int
+    mag: int
+
+    @property
+    def literal(self) -> int | None:
+        try:
+            return int(self.code)
+        except ValueError:
+            return None
+
+
+def _only_t(n: Node) -> bool:
+    syms = {s.name for s in n.symbols()}
+    return syms == {"t"} and not isinstance(n, Sym)
+
+
+def _needs_table(n: Node) -> bool:
+    """An expression in t that integer arithmetic cannot compute exactly (a call, a division, a power)."""
+    if isinstance(n, Call):
+        return True
+    if isinstance(n, Binary) and n.op in ("/", "**", "%"):
+        return True
+    return any(_needs_table(c) for c in n.children())
+
+
+class FixedPrinter(Printer):
+    """Expressions as int64 NumPy over fixed-point values (see the module docstring)."""
+
+    def __init__(self, env: dict[str, Val], profile: Profile, where: str, tables: list[dict[str, Any]]) -> None:
+        self.env = env
+        self.p = profile
+        self.where = where  # for messages: "neuron model m, equation ..."
+        self.tables = tables
+        self.sites = 0
+
+    # -- helpers ------------------------------------------------------------------------------
+    def fail(self, message: str) -> SpecError:
+        return self.p.src.error(self.p.where, f"{self.where}: {message} (the fixed-point backend)", key=True)
+
+    def const(self, c: float) -> Val:
+        """c as a mantissa of the profile's constant bits with its own exponent (trailing zeros dropped)."""
+        if c == 0:
+            return Val("0", 0, 0)
+        f = self.p.const_bits - int_bits(abs(c))
+        m = round(abs(c) * 2.0**f)
+        while m and m % 2 == 0 and f > 0:
+            m //= 2
+            f -= 1
+        m = -m if c < 0 else m
+        return Val(str(m) if m >= 0 else f"({m})", f, abs(m).bit_length())
+
+    def at(self, c: float, frac: int) -> Val:
+        """c as an integer literal at ``frac`` fractional bits (nearest)."""
+        m = math.floor(c * 2.0**frac + 0.5)
+        return Val(str(m) if m >= 0 else f"({m})", frac, abs(m).bit_length())
+
+    def shift(self, v: Val, k: int) -> Val:
+        """v >> k with the profile's rounding (k < 0: an exact left shift)."""
+        if k == 0:
+            return v
+        lit = v.literal
+        if k < 0:
+            if lit is not None:
+                return Val(str(lit << -k), v.frac - k, v.mag - k)
+            return Val(f"({v.code} << {-k})", v.frac - k, v.mag - k)
+        if v.mag == 0:
+            return Val("0", v.frac - k, 0)
+        mode = self.p.rounding
+        if mode == "floor":
+            code = f"({v.code} >> {k})"
+        elif mode == "nearest":
+            code = f"(({v.code} + {1 << (k - 1)}) >> {k})"
+        else:
+            self.sites += 1
+            code = f"rt.sround({v.code}, {k}, {self.site_base + self.sites}, rng)"
+        return Val(code, v.frac - k, max(v.mag - k + (mode != "floor"), 1))
+
+    site_base = 0
+    prefix = "net"
+
+    def rescale(self, v: Val, frac: int) -> Val:
+        return self.shift(v, v.frac - frac)
+
+    def align(self, a: Val, b: Val) -> tuple[Val, Val]:
+        f = max(a.frac, b.frac)
+        return self.rescale(a, f), self.rescale(b, f)
+
+    # -- typed evaluation -------------------------------------------------------------------
+    def val(self, n: Node, hint: int) -> Val:
+        if isinstance(n, Num):
+            return self.at(n.value, hint)
+        if isinstance(n, Sym):
+            if n.name not in self.env:
+                raise self.fail(f"symbol '{n.name}' has no fixed-point format")
+            return self.env[n.name]
+        if _only_t(n) and _needs_table(n):
+            return self.table(n)
+        if isinstance(n, Unary):
+            if n.op == "+":
+                return self.val(n.operand, hint)
+            v = self.val(n.operand, hint)
+            if n.op == "-":
+                return Val(f"(-{v.code})", v.frac, v.mag)
+            return Val(f"({v.code} == 0)", 0, 1)
+        if isinstance(n, Binary):
+            if n.op in "+-":
+                return self.sum(n.op, n.left, n.right, hint)
+            if n.op == "*":
+                return self.product(n.left, n.right, hint)
+            if n.op == "/" and isinstance(n.right, Num) and n.right.value != 0:
+                return self.product(n.left, Num(0, 1.0 / n.right.value), hint)
+            if n.op == "**" and isinstance(n.right, Num) and float(n.right.value).is_integer() and 1 <= n.right.value <= 8:
+                out = n.left
+                for _ in range(int(n.right.value) - 1):
+                    out = Binary(0, "*", out, n.left)
+                return self.val(out, hint)
+            raise self.fail(f"'{n.op}' needs a constant right operand in fixed point (or an expression in t alone)")
+        if isinstance(n, Compare):
+            a, b = self.pair(n.left, n.right, hint)
+            return Val(f"({a.code} {n.op} {b.code})", 0, 1)
+        if isinstance(n, Logic):
+            a, b = self.val(n.left, hint), self.val(n.right, hint)
+            op = "&" if n.op == "and" else "|"
+            return Val(f"(({a.code} != 0) {op} ({b.code} != 0))", 0, 1)
+        if isinstance(n, Call):
+            return self.call_val(n, hint)
+        raise TypeError(n)  # pragma: no cover
+
+    def pair(self, x: Node, y: Node, hint: int) -> tuple[Val, Val]:
+        """Two operands at one fractional count (a number takes the other's)."""
+        if isinstance(x, Num) and not isinstance(y, Num):
+            b = self.val(y, hint)
+            return self.at(x.value, b.frac), b
+        if isinstance(y, Num) and not isinstance(x, Num):
+            a = self.val(x, hint)
+            return a, self.at(y.value, a.frac)
+        return self.align(self.val(x, hint), self.val(y, hint))
+
+    def sum(self, op: str, x: Node, y: Node, hint: int) -> Val:
+        a, b = self.pair(x, y, hint)
+        mag = max(a.mag, b.mag) + 1
+        if mag > MAX_MAG:
+            raise self.fail(f"a sum needs {mag} bits, more than int64 holds; lower a fractional count")
+        return Val(f"({a.code} {op} {b.code})", a.frac, mag)
+
+    def product(self, x: Node, y: Node, hint: int) -> Val:
+        a = self.const(x.value) if isinstance(x, Num) else self.val(x, hint)
+        b = self.const(y.value) if isinstance(y, Num) else self.val(y, hint)
+        excess = a.mag + b.mag - MAX_MAG
+        if excess > 0:  # shift the finer operand first, so that the product fits int64
+            if a.frac >= b.frac:
+                a = self.shift(a, excess)
+            else:
+                b = self.shift(b, excess)
+        prod = Val(f"({a.code} * {b.code})", a.frac + b.frac, a.mag + b.mag)
+        target = min(prod.frac, max(a.frac, b.frac, hint))
+        return self.rescale(prod, target)
+
+    def call_val(self, n: Call, hint: int) -> Val:
+        fn = n.fn
+        if fn == "abs":
+            v = self.val(n.args[0], hint)
+            return Val(f"np.abs({v.code})", v.frac, v.mag)
+        if fn == "sign":
+            v = self.val(n.args[0], hint)
+            return Val(f"np.sign({v.code})", 0, 1)
+        if fn in ("min", "max"):
+            a, b = self.pair(n.args[0], n.args[1], hint)
+            return Val(f"np.{'minimum' if fn == 'min' else 'maximum'}({a.code}, {b.code})", a.frac, max(a.mag, b.mag))
+        if fn == "clip":
+            x = self.val(n.args[0], hint)
+            lo, hi = (self.at(a.value, x.frac) if isinstance(a, Num) else self.rescale(self.val(a, hint), x.frac)
+                      for a in n.args[1:])
+            return Val(f"np.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag))
+        if fn == "where":
+            c = self.val(n.args[0], hint)
+            a, b = self.pair(n.args[1], n.args[2], hint)
+            return Val(f"np.where({c.code} != 0, {a.code}, {b.code})", a.frac, max(a.mag, b.mag))
+        raise self.fail(f"'{fn}' of a variable has no fixed-point form (only expressions in t alone are tabulated)")
+
+    def table(self, n: Node) -> Val:
+        """A quantised table of ``n`` over t = 1..t_max (index t, held at t_max beyond)."""
+        fmt_ = self.p.data["schedule"]
+        values = [evaluate(n, {"t": float(t)}) for t in range(1, self.p.t_max + 1)]
+        bound = max(abs(v) for v in values)
+        frac = fmt_.frac if fmt_.frac is not None else (fmt_.bits - 1 if fmt_.signed else fmt_.bits) - int_bits(bound)
+        name = f"TAB_{self.prefix}_{len(self.tables)}"
+        self.tables.append({"name": name, "frac": frac, "code": MathPrinter()(n), "text": str(n),
+                            "bits": fmt_.bits, "signed": fmt_.signed})
+        return Val(f"{name}[tc]", frac, fmt_.bits - 1 if fmt_.signed else fmt_.bits)
+
+    def assign(self, n: Node, fmt: Fmt, key: str) -> str:
+        """Code of ``n`` rescaled to ``fmt`` and fitted to its range (saturate / wrap / error, counted)."""
+        v = self.rescale(self.val(n, fmt.frac), fmt.frac)
+        return f'rt.fit({v.code}, {fmt.lo}, {fmt.hi}, "{fmt.overflow}", {key}, ST)'
+
+
+class MathPrinter(Printer):
+    """An expression in t as Python ``math`` (tables are built with the functions constant folding uses)."""
+
+    _FN = {"exp": "math.exp", "log": "math.log", "sqrt": "math.sqrt", "tanh": "math.tanh", "abs": "abs"}
+
+    def call(self, fn: str, args: list[str], nodes: tuple) -> str:
+        if fn in self._FN:
+            return f"{self._FN[fn]}({args[0]})"
+        if fn == "sigmoid":
+            return f"(1.0 / (1.0 + math.exp(-({args[0]}))))"
+        if fn == "sign":
+            return f"rt.fsign({args[0]})"
+        if fn in ("min", "max"):
+            return f"{fn}({', '.join(args)})"
+        if fn == "clip":
+            return f"min(max({args[0]}, {args[1]}), {args[2]})"
+        return f"({args[1]} if {args[0]} else {args[2]})"
+
+    def logic(self, op: str, a: str, b: str) -> str:
+        return f"({a} {op} {b})"
+
+    def lnot(self, a: str) -> str:
+        return f"(not {a})"
+
+    def binary(self, op: str, a: str, b: str) -> str:
+        return f"math.fmod({a}, {b})" if op == "%" else f"({a} {op} {b})"
+
+
+class FloatPrinter(Printer):
+    """The float64 NumPy reference of the same programs."""
+
+    _FN = {"exp": "np.exp", "log": "np.log", "sqrt": "np.sqrt", "tanh": "np.tanh", "abs": "np.abs", "sign": "np.sign"}
+
+    def sym(self, name: str) -> str:
+        return name if "__" in name or name in ("I", "t", "s", "arg", "s_pre", "s_post") else mangle(name)
+
+    def call(self, fn: str, args: list[str], nodes: tuple) -> str:
+        if fn in self._FN:
+            return f"{self._FN[fn]}({args[0]})"
+        if fn == "sigmoid":
+            return f"(1.0 / (1.0 + np.exp(-({args[0]}))))"
+        if fn in ("min", "max"):
+            return f"np.{'minimum' if fn == 'min' else 'maximum'}({', '.join(args)})"
+        if fn == "clip":
+            return f"np.clip({', '.join(args)})"
+        return f"np.where({args[0]} != 0, {args[1]}, {args[2]})"
+
+    def compare(self, op: str, a: str, b: str) -> str:
+        return f"({a} {op} {b}).astype(np.float64)"
+
+    def logic(self, op: str, a: str, b: str) -> str:
+        return f"((({a}) != 0) {'&' if op == 'and' else '|'} (({b}) != 0)).astype(np.float64)"
+
+    def lnot(self, a: str) -> str:
+        return f"(({a}) == 0).astype(np.float64)"
+
+    def binary(self, op: str, a: str, b: str) -> str:
+        return f"np.fmod({a}, {b})" if op == "%" else f"({a} {op} {b})"
+
+
+# ----------------------------------------------------------------------------------------- neurons
+def constants_of(params: dict[str, Any]) -> dict[str, float]:
+    """Parameters fixed at compile time (not learnable, one value per population or projection)."""
+    return {k: float(p.value) for k, p in params.items()
+            if not p.learnable and p.scope in ("population", "projection") and p.init is None and p.value is not None}
+
+
+def param_bound(p: Any, fan_in: int = 1) -> float:
+    return init_bound(p.init, fan_in) if p.init is not None else abs(float(p.value))
+
+
+def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, in_fmt: Fmt | None,
+                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt]) -> dict[str, Any]:
+    model = pop.model
+    consts = constants_of(pop.params)
+    prog = neuron_program(model, with_adjoint=False, constants=consts)
+    lines: list[str] = []
+    tables: list[dict[str, Any]] = []
+    if mode == "float":
+        pr = FloatPrinter()
+        for a in prog.forward:
+            if a.kind == "spike":
+                lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.float64)")
+            else:
+                lines.append(f"{a.target} = {pr(a.expr)}")
+    else:
+        env = {v: Val(prog.start[v], fmts[v].frac, fmts[v].mag) for v in model.state}
+        env = {prog.start[v]: env[v] for v in model.state}
+        assert in_fmt is not None
+        env["I"] = Val("I", in_fmt.frac, in_fmt.mag)
+        env["t"] = Val("t", 0, 31)
+        for p in prog.params:
+            env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
+        pr = FixedPrinter(env, prof, f"neuron model {model.name}", tables)
+        pr.prefix = variant
+        var_of = {}
+        for a in prog.forward:
+            if a.kind == "spike":
+                lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.int64)")
+                env["s"] = Val("s", 0, 1)
+                continue
+            base = a.target.split("__")[0]
+            if "__" in a.target and base in model.state:
+                f = fmts[base]
+                lines.append(f'{a.target} = {pr.assign(a.expr, f, f"tag + {repr("." + base)}")}')
+                env[a.target] = Val(a.target, f.frac, f.mag)
+                var_of[a.target] = base
+            else:  # an intermediate (the spike argument): its natural format
+                v = pr.val(a.expr, 0)
+                lines.append(f"{a.target} = {v.code}")
+                env[a.target] = Val(a.target, v.frac, v.mag)
+    return {
+        "name": variant,
+        "model": model.name,
+        "doc": model.doc.strip().replace("\n", " "),
+        "equations": [e.text for e in model.update],
+        "constants": consts,
+        "formats": {v: f.to_dict() for v, f in fmts.items()},
+        "start": [prog.start[v] for v in model.state],
+        "final": [prog.final[v] for v in model.state],
+        "params": [mangle(p) for p in prog.params],
+        "out": prog.out,
+        "lines": lines,
+        "tables": tables,
+    }
+
+
+def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts: dict[str, Fmt],
+                 pfmts: dict[str, Fmt], wfmt: Fmt | None, spre: Val | None, spost: Val | None,
+                 mfmts: dict[str, Fmt], site_base: int) -> dict[str, Any]:
+    rule = e.rule
+    assert rule is not None
+    consts = constants_of(e.rule_params)
+    prog = rule_program(rule, consts)
+    lines: list[str] = []
+    tables: list[dict[str, Any]] = []
+    sites = 0
+    if mode == "float":
+        pr = FloatPrinter()
+        for a in prog.forward:
+            lines.append(f"{a.target if '__' in a.target else mangle(a.target)} = {pr(a.expr)}")
+    else:
+        env: dict[str, Val] = {prog.start[v]: Val(prog.start[v], fmts[v].frac, fmts[v].mag) for v in rule.state}
+        assert wfmt is not None and spre is not None and spost is not None
+        env["W__0"] = Val("W__0", wfmt.frac, wfmt.mag)
+        env["s_pre"], env["s_post"], env["t"] = spre, spost, Val("t", 0, 31)
+        for m in rule.modulators:
+            env[m] = Val(mangle(m), mfmts[m].frac, mfmts[m].mag)
+        for p in rule.params:
+            if p not in consts:
+                env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
+        pr = FixedPrinter(env, prof, f"rule {rule.name}", tables)
+        pr.site_base = site_base
+        pr.prefix = variant
+        for a in prog.forward:
+            base = a.target.split("__")[0]
+            if "__" in a.target and (base in rule.state or base == "W"):
+                f = wfmt if base == "W" else fmts[base]
+                lines.append(f'{a.target} = {pr.assign(a.expr, f, f"tag + {repr("." + base)}")}')
+                env[a.target] = Val(a.target, f.frac, f.mag)
+            else:  # a schedule or another intermediate: its natural format (a table for expressions in t)
+                v = pr.val(a.expr, 0)
+                name = mangle(a.target)
+                lines.append(f"{name} = {v.code}")
+                env[a.target] = Val(name, v.frac, v.mag)
+        sites = pr.sites
+    return {
+        "name": variant,
+        "rule": rule.name,
+        "doc": rule.doc.strip().replace("\n", " "),
+        "equations": [q.eq.text for q in rule.update],
+        "schedules": {k: str(v) for k, v in rule.schedules.items()},
+        "constants": consts,
+        "formats": {**{v: f.to_dict() for v, f in fmts.items()}, **({"W": wfmt.to_dict()} if wfmt else {})},
+        "start": [prog.start[v] for v in rule.state] + ["W__0"],
+        "final": [prog.final[v] for v in rule.state] + [prog.weight],
+        "modulators": [mangle(m) for m in rule.modulators],
+        "params": [mangle(p) for p in rule.params if p not in consts],
+        "lines": lines,
+        "tables": tables,
+        "sites": sites,
+    }
+
+
+# ------------------------------------------------------------------------------------------ network
+def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
+    """The template context of the generated module (``mode``: ``fixed`` or ``float``)."""
+    if mode not in ("fixed", "float"):
+        raise ValueError(f"unknown mode {mode!r}")
+    fixed = mode == "fixed"
+    prof = Profile(ir)
+    g = ir.graph
+    pops = {p.name: p for p in ir.nodes("population")}
+    projs = ir.projections()
+    inputs = {i.name: i for i in ir.nodes("input")}
+    modules = {m.name: m for m in ir.nodes("module")}
+    routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
+    tensors: list[dict[str, Any]] = []
+    state: list[dict[str, Any]] = []
+    masks: dict[str, dict[str, Any]] = {}
+    out_fmt: dict[str, Fmt] = {}  # per node: the format of its per-step output in the step
+
+    for name, inp in inputs.items():
+        out_fmt[name] = prof.fmt(name, "input")
+    for name in modules:
+        out_fmt[name] = prof.fmt(name, "input")  # a module feeding a projection is quantised like an input
+    # populations: state formats, parameter tensors
+    pop_fmts: dict[str, dict[str, Fmt]] = {}
+    pop_pfmts: dict[str, dict[str, Fmt]] = {}
+    cur_fmt: dict[str, Fmt] = {}
+    for p in pops.values():
+        cls = "output" if p.role == "readout" else "membrane"
+        pop_fmts[p.name] = {v: prof.fmt(f"{p.name}.{v}", cls) for v in p.model.state}
+        cur_fmt[p.name] = prof.fmt(f"{p.name}.{p.model.input}", "current")
+        consts = constants_of(p.params)
+        pop_pfmts[p.name] = {}
+        for pname, pd in p.params.items():
+            if pname in consts:
+                continue
+            f = prof.fmt(f"{p.name}.{pname}", "parameter", param_bound(pd))
+            pop_pfmts[p.name][pname] = f
+            tensors.append(_tensor(f"{p.name}__{pname}", pd, [p.size] if pd.scope == "neuron" else [], f))
+        for v, vd in p.model.state.items():
+            state.append({"name": f"{p.name}__{v}", "shape": [p.size], "init": vd.init,
+                          "format": pop_fmts[p.name][v].to_dict()})
+        if p.model.spiking:
+            out_fmt[p.name] = Fmt(1, 0, False, "saturate", "spike")
+        else:
+            out_fmt[p.name] = pop_fmts[p.name][p.model.output]
+    # projections
+    w_fmt: dict[str, Fmt] = {}
+    rule_fmts: dict[str, tuple[dict[str, Fmt], dict[str, Fmt], dict[str, Fmt]]] = {}
+    for e in projs:
+        bound = init_bound(e.weight, e.pre)
+        wf = prof.fmt(f"{e.name}.W", "plastic_weight" if e.plastic else "weight", bound)
+        w_fmt[e.name] = wf
+        w = {"name": f"{e.name}__W", "shape": [e.pre, e.post], "init": e.weight.to_dict(), "fan_in": e.pre,
+             "format": wf.to_dict()}
+        if e.density < 1.0:
+            w["mask"] = True
+            masks[w["name"]] = {"p": e.density, "seed": e.mask_seed or 0}
+        tensors.append(w)
+        if e.bias:
+            bf = prof.fmt(f"{e.name}.b", "weight", 1.0 / math.sqrt(max(e.pre, 1)))
+            w_fmt[e.name + ".b"] = bf
+            tensors.append({"name": f"{e.name}__b", "shape": [e.post], "fan_in": e.pre, "format": bf.to_dict(),
+                            "init": {"dist": "kaiming_uniform", "scale": 1.0}})
+        if e.delay:
+            state.append({"name": f"{e.name}__delay", "shape": [e.pre], "init": 0.0, "format": out_fmt[e.source].to_dict()})
+        if e.rule is not None:
+            consts = constants_of(e.rule_params)
+            pf: dict[str, Fmt] = {}
+            for pname, pd in e.rule_params.items():
+                if pname in consts:
+                    continue
+                pf[pname] = prof.fmt(f"{e.name}.{pname}", "parameter", param_bound(pd, e.pre))
+                tensors.append(_tensor(f"{e.name}__{pname}", pd, RULE_SCOPE_SHAPE[pd.scope](e), pf[pname], e.pre))
+            sf = {v: prof.fmt(f"{e.name}.{v}", "eligibility" if vd.scope == "synapse" else "trace")
+                  for v, vd in e.rule.state.items()}
+            mf = {m: prof.fmt(f"{e.name}.{m}", "modulator") for m in e.rule.modulators}
+            rule_fmts[e.name] = (sf, pf, mf)
+            for v, vd in e.rule.state.items():
+                state.append({"name": f"{e.name}__{v}", "shape": RULE_SCOPE_SHAPE[vd.scope](e), "init": vd.init,
+                              "format": sf[v].to_dict()})
+            state.append({"name": f"{e.name}__W", "shape": [e.pre, e.post], "init": None, "from": f"{e.name}__W",
+                          "format": wf.to_dict()})
+    state.append({"name": "t", "shape": [], "init": 0.0, "format": Fmt(31, 0, True, "wrap", "counter").to_dict()})
+
+    # generated functions, one per (model or rule, constants, formats)
+    neurons: dict[tuple, dict[str, Any]] = {}
+    pop_variant: dict[str, str] = {}
+    for p in pops.values():
+        key = (p.model.name, tuple(sorted(constants_of(p.params).items())),
+               tuple(sorted((k, f) for k, f in pop_fmts[p.name].items())), cur_fmt[p.name],
+               tuple(sorted(pop_pfmts[p.name].items())))
+        if key not in neurons:
+            same = sum(1 for k in neurons if k[0] == p.model.name)
+            variant = p.model.name if same == 0 else f"{p.model.name}_{same + 1}"
+            neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name])
+        pop_variant[p.name] = neurons[key]["name"]
+    rules: dict[tuple, dict[str, Any]] = {}
+    rule_variant: dict[str, str] = {}
+    site_base = 0
+    prefix = "net"
+    for e in projs:
+        if e.rule is None:
+            continue
+        sf, pf, mf = rule_fmts[e.name]
+        spre = _val_of(out_fmt[e.source], "s_pre")
+        spost = _val_of(out_fmt[e.target], "s_post")
+        key = (e.rule.name, tuple(sorted(constants_of(e.rule_params).items())), tuple(sorted(sf.items())),
+               tuple(sorted(pf.items())), tuple(sorted(mf.items())), w_fmt[e.name], out_fmt[e.source], out_fmt[e.target])
+        if key not in rules:
+            same = sum(1 for k in rules if k[0] == e.rule.name)
+            variant = e.rule.name if same == 0 else f"{e.rule.name}_{same + 1}"
+            rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], spre, spost, mf, site_base)
+            site_base += rules[key]["sites"] + 1000
+        rule_variant[e.name] = rules[key]["name"]
+
+    # the step, in schedule order
+    body: list[str] = []
+    pr = FixedPrinter({}, prof, "network", [])
+    pr.site_base = 10**6
+    later_delay: list[str] = []
+
+    def local(node: str) -> str:
+        kind = ir.node(node).kind
+        if kind == "input":
+            return f"x_{node}"
+        return ("y_" if kind == "population" else "o_") + node
+
+    def quantised(node: str) -> str:
+        """The per-step integer output of a node (inputs and modules are quantised at the boundary)."""
+        kind = ir.node(node).kind
+        if kind == "population" or not fixed:
+            return local(node)
+        return f"q_{node}"
+
+    for name in inputs:
+        body.append(f'x_{name} = X["{name}"]' + (".reshape(X[\"%s\"].shape[0], -1)" % name if inputs[name].history > 1 else ""))
+        if fixed and any(e.source == name for e in projs):
+            f = out_fmt[name]
+            body.append(f'q_{name} = rt.quantise(x_{name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{name}", ST)')
+    for op in ir.schedule:
+        if op["op"] == "module":
+            m = modules[op["name"]]
+            srcs = [_float_of(s, ir, out_fmt, fixed) for s in m.sources]
+            arg = srcs[0] if len(srcs) == 1 else f"np.concatenate([{', '.join(srcs)}], -1)"
+            if m.module == "constant":
+                arg = "x_like"
+            body.append(f"# module {m.name} ({m.module}), float on the host")
+            body.append(f'o_{m.name} = self.mods["{m.name}"]({arg})')
+            if fixed and any(e.source == m.name for e in projs):
+                f = out_fmt[m.name]
+                body.append(f'q_{m.name} = rt.quantise(o_{m.name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{m.name}", ST)')
+        elif op["op"] == "population":
+            p = pops[op["name"]]
+            body.append(f"# population {p.name}: {p.model.name} x {p.size}")
+            terms: list[Val] = []
+            fterms: list[str] = []
+            for e in projs:
+                if e.target != p.name:
+                    continue
+                src = f'st["{e.name}__delay"]' if e.delay else quantised(e.source)
+                W = f'st["{e.name}__W"]' if e.plastic else f'P["{e.name}__W"]'
+                code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
+                sf = out_fmt[e.source]
+                terms.append(Val(code, sf.frac + w_fmt[e.name].frac, sf.mag + w_fmt[e.name].mag + int_bits(e.pre)))
+                fterms.append(code)
+                if e.bias:
+                    bf = w_fmt[e.name + ".b"]
+                    terms.append(Val(f'P["{e.name}__b"]', bf.frac, bf.mag))
+                    fterms.append(f'P["{e.name}__b"]')
+            if fixed:
+                cf = cur_fmt[p.name]
+                total = terms[0] if terms else Val("0", cf.frac, 0)
+                for tv in terms[1:]:
+                    a, b = pr.align(total, tv)
+                    total = Val(f"{a.code} + {b.code}", a.frac, max(a.mag, b.mag) + 1)
+                total = pr.rescale(total, cf.frac)
+                body.append(f'I_{p.name} = rt.fit({total.code}, {cf.lo}, {cf.hi}, "{cf.overflow}", "{p.name}.{p.model.input}", ST)')
+            else:
+                body.append(f"I_{p.name} = " + (" + ".join(fterms) or "0.0"))
+            params = "".join(f', P["{p.name}__{q}"]' for q in p.model.params if q in pop_pfmts[p.name])
+            states = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
+            outs = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
+            body.append(f'y_{p.name}, {outs} = neuron_{pop_variant[p.name]}(I_{p.name}, t2, rng, ST, "{p.name}", {states}{params})')
+        else:
+            e = next(x for x in projs if x.name == op["projection"])
+            assert e.rule is not None
+            body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
+            kw = [f"s_pre={quantised(e.source)}[:, :, None]", f"s_post=y_{e.target}[:, None, :]"]
+            for m, index in e.rule.modulators.items():
+                r = routes[f"{e.name}.{m}"]
+                src = local(r.source)
+                sl = f"{src}[:, {r.lo}:{r.hi}]"
+                if fixed:
+                    mf = rule_fmts[e.name][2][m]
+                    sl = f'rt.quantise({sl}, {mf.frac}, {mf.lo}, {mf.hi}, "{mf.overflow}", "{e.name}.{m}", ST)'
+                shaped = {"pre": f"{sl}[:, :, None]", "post": f"{sl}[:, None, :]", "projection": f"{sl}[:, :, None]",
+                          "synapse": f"{sl}.reshape(-1, {e.pre}, {e.post})"}[index]
+                kw.append(f"{mangle(m)}={shaped}")
+            consts = constants_of(e.rule_params)
+            kw += [f'{mangle(q)}=P["{e.name}__{q}"]' for q in e.rule.params if q not in consts]
+            args = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__W"]']
+            outs = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__W"]']
+            body.append(f'{", ".join(outs)} = rule_{rule_variant[e.name]}({", ".join(args)}, {", ".join(kw)}, '
+                        f't=t3, tc=tc3, rng=rng, ST=ST, tag="{e.name}")')
+            if e.density < 1.0:
+                body.append(f'st["{e.name}__W"] = st["{e.name}__W"] * self.masks["{e.name}__W"]')
+    for e in projs:
+        if e.delay:
+            later_delay.append(f'st["{e.name}__delay"] = {quantised(e.source)}')
+    body += later_delay
+    outputs = {}
+    for oname, o in g.graph["outputs"].items():
+        node = o["node"]
+        kind = ir.node(node).kind
+        if kind == "module" or not fixed:
+            outputs[oname] = local(node)
+        elif kind == "input":
+            outputs[oname] = local(node)
+        else:
+            outputs[oname] = f"rt.dequantise({local(node)}, {out_fmt[node].frac})"
+    prof.check_variables()
+    all_tables = [t for n in neurons.values() for t in n["tables"]] + [t for r in rules.values() for t in r["tables"]]
+    meta = {
+        "name": ir.name,
+        "mode": mode,
+        "tensors": tensors,
+        "masks": masks,
+        "modules": {m.name: m.to_dict() for m in modules.values()},
+        "state": state,
+        "inputs": {i.name: {"size": i.size, "history": i.history} for i in inputs.values()},
+        "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
+        "formats": {k: f.to_dict() for k, f in prof.used.items()},
+        "rounding": prof.rounding,
+        "seed": prof.seed,
+        "t_max": prof.t_max,
+    }
+    return {
+        "name": ir.name,
+        "mode": mode,
+        "fixed": fixed,
+        "neurons": list(neurons.values()),
+        "rules": list(rules.values()),
+        "meta": meta,
+        "body": body,
+        "outputs": outputs,
+        "uses_tables": bool(all_tables),
+        "schedule": [f"{s['op']} {s.get('name') or s.get('projection') or ''}".strip() for s in ir.schedule],
+        "files": ir.spec.files,
+        "profile": {"rounding": prof.rounding, "seed": prof.seed, "t_max": prof.t_max},
+    }
+
+
+def _val_of(f: Fmt, code: str) -> Val:
+    return Val(code, f.frac, f.mag)
+
+
+def _float_of(node: str, ir: IR, out_fmt: dict[str, Fmt], fixed: bool) -> str:
+    """A node's per-step value as float (modules read floats)."""
+    kind = ir.node(node).kind
+    if kind == "input":
+        return f"x_{node}"
+    if kind == "module":
+        return f"o_{node}"
+    if not fixed:
+        return f"y_{node}"
+    return f"rt.dequantise(y_{node}, {out_fmt[node].frac})"
+
+
+def _tensor(name: str, p: Any, shape: list[int], f: Fmt, fan_in: int = 1) -> dict[str, Any]:
+    d: dict[str, Any] = {"name": name, "shape": shape, "fan_in": fan_in, "format": f.to_dict()}
+    if p.init is not None:
+        d["init"] = p.init.to_dict()
+    else:
+        d["value"] = p.value
+    return d
+
+
+def generate(ir: IR, digest: str = "", mode: str = "fixed") -> str:
+    """The generated module's source text."""
+    import pprint
+
+    from snnspec import __version__
+
+    ctx = lower(ir, mode=mode)
+    meta_text = pprint.pformat(ctx.pop("meta"), indent=1, width=110, sort_dicts=False)
+    return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)
+
+
+__all__ = ["CLASSES", "FixedPrinter", "FloatPrinter", "Fmt", "Profile", "generate", "lower"]
