@@ -75,6 +75,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=2048,
         help="batch of the plastic window whose peak memory is measured in a subprocess; 0 skips it (default 2048)",
     )
+    ap.add_argument("--compile", action="store_true", help="snnspec.load(..., compile=True): torch.compile the plasticity kernels")
     ap.add_argument("--seed", type=int, default=0, help="seed of the input, the target and the shared weights")
     # Internal: the subprocess that runs one plastic window and reports its peak memory.
     ap.add_argument("--plastic-window-child", action="store_true", help=argparse.SUPPRESS)
@@ -178,6 +179,9 @@ def linear(n_in: int, n_out: int, weight: torch.Tensor, scale: float = 1.0) -> n
 # ---------------------------------------------------------------------------------------------- snnspec
 
 
+COMPILE = False  # --compile: hand the plasticity kernels to torch.compile
+
+
 def load_snnspec(spec: Path, device: str):
     """The compiled model, or raises RuntimeError with a readable reason."""
     try:
@@ -186,7 +190,7 @@ def load_snnspec(spec: Path, device: str):
         raise RuntimeError(f"cannot import snnspec ({e}); run `pip install -e .`") from e
     if not hasattr(snnspec, "load"):
         raise RuntimeError("snnspec.load does not exist yet (the Torch backend is still being written)")
-    return snnspec.load(str(spec), backend="torch", device=device)
+    return snnspec.load(str(spec), backend="torch", device=device, compile=COMPILE)
 
 
 def spec_input_sizes(model, spec: Path) -> dict[str, int]:
@@ -328,7 +332,7 @@ def plastic_window_child(args) -> None:
 def measure_plastic_peak(args) -> dict:
     """Runs plastic_window_child at --big-batch in a fresh interpreter; returns its JSON (or a reason)."""
     cmd = [sys.executable, __file__, "--plastic-window-child", "--device", args.device, "--batch", str(args.big_batch),
-           "--steps", str(args.steps), "--threads", str(args.threads), "--seed", str(args.seed)]
+           "--steps", str(args.steps), "--threads", str(args.threads), "--seed", str(args.seed)] + (["--compile"] if args.compile else [])
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if r.returncode != 0:
         tail = (r.stderr.strip().splitlines() or ["(no stderr)"])[-1]
@@ -460,6 +464,8 @@ def ratio(a: float | None, b: float | None) -> float | None:
 
 def main() -> None:
     args = parse_args()
+    global COMPILE
+    COMPILE = args.compile
     if args.device == "cuda" and not torch.cuda.is_available():
         sys.exit("--device cuda: torch sees no CUDA device")
     if args.plastic_window_child:
