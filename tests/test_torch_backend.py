@@ -210,3 +210,19 @@ def test_missing_input_is_named() -> None:
     model = snnspec.load(SPECS / "sma.yaml")
     with pytest.raises(KeyError, match="missing input 'privileged'"):
         model.run({"obs": torch.zeros(2, 1, 48)}, model.init_state(1))
+
+
+def test_repeated_backward_gives_the_same_gradients() -> None:
+    """The window's backward rewrites an internal buffer in place; a second backward must still be right."""
+    torch.manual_seed(5)
+    model = snnspec.load(SPECS / "sma_nonplastic.yaml")
+    X = torch.randn(10, 4, 48) * 3.0
+    out, _ = model.run({"obs": X}, model.init_state(4), outputs=("action",))
+    loss = out["action"].pow(2).sum()
+    loss.backward(retain_graph=True)
+    first = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+    loss.backward()
+    assert first
+    for n, p in model.named_parameters():
+        if n in first:
+            torch.testing.assert_close(p.grad, 2 * first[n])

@@ -150,6 +150,12 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
     from snnspec.expr.diff import rename
 
     partials = [{"name": n, "code": pr(rename(e, wmap)) if w else pr(e)} for n, e, w in plan.partials]
+    # arg_W is read by the surrogate only: turn it into σ'(arg) in place (no new window-sized buffer)
+    readers = [p for p in plan.partials if "arg" in {x.name for x in p[1].symbols()}]
+    if len(readers) == 1 and str(readers[0][1]) == "__surrogate__(arg)":
+        for d in partials:
+            if d["name"] == readers[0][0]:
+                d["code"] = "rt.surrogate_grad_inplace(ctx, arg_W, kind, slope)"
     chain = _chain_lines(plan, start, {n: e for n, e, _ in plan.partials})
     in_chain = {x for x, _, _ in plan.chain}
     params = prog.params

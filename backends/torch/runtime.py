@@ -35,6 +35,18 @@ def surrogate_grad(x: Tensor, kind: str, slope: float) -> Tensor:
     raise ValueError(f"unknown surrogate {kind!r}")
 
 
+def surrogate_grad_inplace(ctx: Any, buf: Tensor, kind: str, slope: float) -> Tensor:
+    """σ'(buf) computed into ``buf`` itself, once per autograd node (a repeated backward reuses it)."""
+    if getattr(ctx, "_surrogate_done", False):
+        return buf
+    if kind in ("fast_sigmoid", "superspike"):
+        buf.abs_().mul_(slope).add_(1.0).reciprocal_().square_()
+    else:
+        buf.copy_(surrogate_grad(buf, kind, slope))
+    ctx._surrogate_done = True
+    return buf
+
+
 def heaviside(x: Tensor, strict: bool, kind: str, slope: float) -> Tensor:
     """The forward spike: H(x) (x > 0 when strict); in ``smooth`` mode the sigmoid itself."""
     if kind == "smooth":
