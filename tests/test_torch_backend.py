@@ -226,3 +226,23 @@ def test_repeated_backward_gives_the_same_gradients() -> None:
     for n, p in model.named_parameters():
         if n in first:
             torch.testing.assert_close(p.grad, 2 * first[n])
+
+
+@pytest.mark.parametrize("path", [p for p in (SPECS.glob("*.yaml"))] + list(EXAMPLES.glob("*.yaml")), ids=lambda p: p.name)
+def test_every_network_spec_runs_forward_and_backward(path: Path) -> None:
+    from conftest import network_specs
+
+    if path not in network_specs():
+        pytest.skip("library spec")
+    model = snnspec.load(path)
+    T, B = 4, 2
+    X = {}
+    for name, meta in model.META["inputs"].items():
+        shape = (T, B, meta["history"], meta["size"]) if meta["history"] > 1 else (T, B, meta["size"])
+        X[name] = torch.randn(*shape)
+    out, st = model.run(X, model.init_state(B))
+    assert set(out) == set(model.output_names)
+    loss = sum(v.float().pow(2).mean() for v in out.values())
+    loss.backward()
+    assert all(v.shape[:2] == (T, B) for v in out.values())
+    assert st["t"].tolist() == [float(T)] * B

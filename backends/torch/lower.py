@@ -426,19 +426,19 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
     routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
     essential = _essential_modules(ir)
 
-    def window_of(node: str) -> str:
+    def window_of(node: str, flat: bool = True) -> str:
         kind = ir.node(node).kind
         if kind == "input":
             inp = ir.node(node)
-            return f'X["{node}"]' + (".flatten(-2)" if inp.history > 1 else "")
+            return f'X["{node}"]' + (".flatten(-2)" if inp.history > 1 and flat else "")
         return ("Y_" if kind == "population" else "O_") + node
 
-    def local_of(node: str) -> str:
+    def local_of(node: str, flat: bool = True) -> str:
         """The per-step value of ``node`` inside the group."""
         kind = ir.node(node).kind
         if node in in_group:
             return ("y_" if kind == "population" else "o_") + node
-        w = window_of(node)
+        w = window_of(node, flat)
         if w not in net.win:
             net.win.append(w)
         return f"w_{_ident(w)}[k]"
@@ -451,7 +451,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
         else:
             srcs = [window_of(s) if batched else local_of(s) for s in m.sources]
             if m.module == "conv_history":
-                srcs = [f'X["{m.sources[0]}"]' if batched else local_of(m.sources[0]).replace(".flatten(-2)", "")]
+                srcs = [window_of(m.sources[0], flat=False) if batched else local_of(m.sources[0], flat=False)]
             inner = srcs[0] if len(srcs) == 1 else f"torch.cat([{', '.join(srcs)}], -1)"
             expr = f'self.mods["{name}"]({inner})'
         target = f"O_{name}" if batched else f"o_{name}"
@@ -592,7 +592,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
         "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
         "synapse_state": synapse_state,
         "synapse_elements": sum(e.pre * e.post for e in projs if e.rule is not None),
-        "surrogates": {m: list(neuron_context(d, set())["surrogate"]) for m, d in neurons_used.items()},
+        "surrogates": {m: [d.spike.surrogate, d.spike.slope] if d.spike else ["fast_sigmoid", 1.0] for m, d in neurons_used.items()},
     }
     return {
         "name": ir.name,

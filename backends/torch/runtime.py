@@ -250,7 +250,6 @@ class Runtime(nn.Module):
         gen = torch.Generator().manual_seed(seed)
         self.params = nn.ParameterDict()
         self._buffers_names: list[str] = []
-        self.masks: dict[str, str] = {}
         for t in meta["tensors"]:
             value = draw(t["init"], tuple(t["shape"]), gen, t.get("fan_in", 1)) if "init" in t else torch.full(tuple(t["shape"]), float(t["value"]), dtype=torch.float64)
             if t.get("mask"):
