@@ -12,7 +12,7 @@ from typing import Any
 
 from snnspec.ir.build import IR, build_ir
 
-BACKENDS = ("torch",)
+BACKENDS = ("torch", "fixed")
 
 
 def cache_dir() -> Path:
@@ -25,6 +25,10 @@ def _backend(name: str):
         from snnspec.backends.torch import lower
 
         return lower
+    if name == "fixed":
+        from snnspec.backends.fixed import lower as fixed_lower
+
+        return fixed_lower
     raise ValueError(f"unknown backend {name!r}; available: {', '.join(BACKENDS)}")
 
 
@@ -81,6 +85,15 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     checkpoint only windows too large for ``model.checkpoint_budget``); ``compile`` (hand the plasticity kernels
     to ``torch.compile``: much faster plastic steps after a compile of some seconds)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
+    if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode)
+        gen = {"mode": options.pop("mode", "fixed")}
+        if "constants" in options:
+            gen["constants"] = options.pop("constants")
+        if options:
+            raise TypeError(f"unknown options {sorted(options)}")
+        model = load_module(ir, backend, **gen).Network(seed=seed)
+        model.ir = ir
+        return model
     surrogate = options.pop("surrogate", None)
     module = load_module(ir, backend, exact=surrogate == "smooth")
     import torch

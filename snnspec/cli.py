@@ -92,7 +92,7 @@ def compile_(
     spec: SpecArg,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: build/<spec name>)")] = None,
     png: Annotated[bool, typer.Option("--png/--no-png", help="draw the graph to graph.png")] = True,
-    backend: Annotated[list[str], typer.Option("--backend", "-b", help="generate code for this backend (repeatable): torch")] = ["torch"],
+    backend: Annotated[list[str], typer.Option("--backend", "-b", help="generate code for this backend (repeatable): torch, fixed (also writes the quantisation report)")] = ["torch"],
 ) -> None:
     """Compile a network spec: write the IR (ir.json, graph.dot, graph.png), summary.txt and, per backend,
     the generated code (torch/<name>.py) to the folder."""
@@ -115,6 +115,10 @@ def compile_(
             target = folder / b / f"{ir.name}.py"
             write_text(target, code)
             written.append(target)
+            if b == "fixed":  # the quantisation report of a calibration run (NumPy only)
+                from snnspec.backends.fixed.runtime import write_report
+
+                written += write_report(ir, folder / b)
         typer.echo(summary)
         for note in notes:
             typer.echo(f"note: {note}", err=True)

@@ -99,14 +99,16 @@ class Profile:
         self.t_max: int = self.data["t_max"]
         self.const_bits: int = self.data["constant"].bits
         self.used: dict[str, Fmt] = {}
+        self.float_constants = "exact"
 
-    def fmt(self, key: str, cls: str, bound: float | None = None) -> Fmt:
+    def fmt(self, key: str, cls: str, bound: float | None = None, register: bool = True) -> Fmt:
         f = self.data["variables"].get(key) or self.data[cls]
         frac = f.frac
         if frac is None:
             frac = (f.bits - 1 if f.signed else f.bits) - int_bits(bound if bound is not None else 1.0)
         out = Fmt(f.bits, frac, f.signed, f.overflow or self.overflow, cls)
-        self.used[key] = out
+        if register:
+            self.used[key] = out
         return out
 
     def check_variables(self) -> None:
@@ -168,7 +170,7 @@ class FixedPrinter(Printer):
         if c == 0:
             return Val("0", 0, 0)
         f = self.p.const_bits - int_bits(abs(c))
-        m = round(abs(c) * 2.0**f)
+        m = math.floor(abs(c) * 2.0**f + 0.5)
         while m and m % 2 == 0 and f > 0:
             m //= 2
             f -= 1
@@ -208,7 +210,11 @@ class FixedPrinter(Printer):
         return self.shift(v, v.frac - frac)
 
     def align(self, a: Val, b: Val) -> tuple[Val, Val]:
+        """Both at the finer fractional count (exact left shifts), or as fine as int64 allows."""
         f = max(a.frac, b.frac)
+        need = max(a.mag + f - a.frac, b.mag + f - b.frac) + 1
+        if need > MAX_MAG:
+            f -= need - MAX_MAG
         return self.rescale(a, f), self.rescale(b, f)
 
     # -- typed evaluation -------------------------------------------------------------------
@@ -264,23 +270,25 @@ class FixedPrinter(Printer):
 
     def sum(self, op: str, x: Node, y: Node, hint: int) -> Val:
         a, b = self.pair(x, y, hint)
-        mag = max(a.mag, b.mag) + 1
-        if mag > MAX_MAG:
-            raise self.fail(f"a sum needs {mag} bits, more than int64 holds; lower a fractional count")
-        return Val(f"({a.code} {op} {b.code})", a.frac, mag)
+        excess = max(a.mag, b.mag) + 1 - MAX_MAG
+        if excess > 0:  # both one step coarser, so that the sum fits
+            a, b = self.shift(a, excess + 1), self.shift(b, excess + 1)
+        return Val(f"({a.code} {op} {b.code})", a.frac, max(a.mag, b.mag) + 1)
 
     def product(self, x: Node, y: Node, hint: int) -> Val:
+        """An exact int64 product (fractional counts add); when the magnitude bound would pass 2**62, the
+        finer operand is first shifted right (rounded) just enough."""
         a = self.const(x.value) if isinstance(x, Num) else self.val(x, hint)
         b = self.const(y.value) if isinstance(y, Num) else self.val(y, hint)
         excess = a.mag + b.mag - MAX_MAG
-        if excess > 0:  # shift the finer operand first, so that the product fits int64
+        if excess > 0:
             if a.frac >= b.frac:
-                a = self.shift(a, excess)
+                a = self.shift(a, excess + 1)
             else:
-                b = self.shift(b, excess)
-        prod = Val(f"({a.code} * {b.code})", a.frac + b.frac, a.mag + b.mag)
-        target = min(prod.frac, max(a.frac, b.frac, hint))
-        return self.rescale(prod, target)
+                b = self.shift(b, excess + 1)
+        if b.mag <= 1 and b.frac == 0 and a.literal is None and b.literal is None:  # a spike or a boolean
+            return Val(f"({a.code} * {b.code})", a.frac, a.mag)
+        return Val(f"({a.code} * {b.code})", a.frac + b.frac, a.mag + b.mag)
 
     def call_val(self, n: Call, hint: int) -> Val:
         fn = n.fn
@@ -350,7 +358,17 @@ class MathPrinter(Printer):
 
 
 class FloatPrinter(Printer):
-    """The float64 NumPy reference of the same programs."""
+    """The float64 NumPy reference of the same programs. With ``const_bits`` every number is printed as
+    its fixed-point mantissa times a power of two (the constants the fixed-point code multiplies by)."""
+
+    def __init__(self, const_bits: int | None = None) -> None:
+        self.const_bits = const_bits
+
+    def num(self, v: float) -> str:
+        if self.const_bits is None or v == 0:
+            return repr(float(v))
+        f = self.const_bits - int_bits(abs(v))
+        return repr(math.copysign(math.floor(abs(v) * 2.0**f + 0.5) * 2.0**-f, v))
 
     _FN = {"exp": "np.exp", "log": "np.log", "sqrt": "np.sqrt", "tanh": "np.tanh", "abs": "np.abs", "sign": "np.sign"}
 
@@ -400,10 +418,11 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
     lines: list[str] = []
     tables: list[dict[str, Any]] = []
     if mode == "float":
-        pr = FloatPrinter()
+        pr = FloatPrinter(prof.const_bits if prof.float_constants == "quantised" else None)
         for a in prog.forward:
             if a.kind == "spike":
                 lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.float64)")
+                lines.append("s_det = s")
             else:
                 lines.append(f"{a.target} = {pr(a.expr)}")
     else:
@@ -420,12 +439,12 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
         for a in prog.forward:
             if a.kind == "spike":
                 lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.int64)")
-                env["s"] = Val("s", 0, 1)
+                env["s"] = env["s_det"] = Val("s", 0, 1)  # no gradients here: the detached spike is the spike
                 continue
             base = a.target.split("__")[0]
             if "__" in a.target and base in model.state:
                 f = fmts[base]
-                lines.append(f'{a.target} = {pr.assign(a.expr, f, f"tag + {repr("." + base)}")}')
+                lines.append(f'{a.target} = {pr.assign(a.expr, f, "tag + " + repr("." + base))}')
                 env[a.target] = Val(a.target, f.frac, f.mag)
                 var_of[a.target] = base
             else:  # an intermediate (the spike argument): its natural format
@@ -459,13 +478,14 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
     tables: list[dict[str, Any]] = []
     sites = 0
     if mode == "float":
-        pr = FloatPrinter()
+        pr = FloatPrinter(prof.const_bits if prof.float_constants == "quantised" else None)
         for a in prog.forward:
             lines.append(f"{a.target if '__' in a.target else mangle(a.target)} = {pr(a.expr)}")
     else:
         env: dict[str, Val] = {prog.start[v]: Val(prog.start[v], fmts[v].frac, fmts[v].mag) for v in rule.state}
         assert wfmt is not None and spre is not None and spost is not None
-        env["W__0"] = Val("W__0", wfmt.frac, wfmt.mag)
+        env["W0"] = Val("W0", wfmt.frac, wfmt.mag)
+        env["dW__0"] = Val("dW__0", wfmt.frac, wfmt.mag)
         env["s_pre"], env["s_post"], env["t"] = spre, spost, Val("t", 0, 31)
         for m in rule.modulators:
             env[m] = Val(mangle(m), mfmts[m].frac, mfmts[m].mag)
@@ -477,9 +497,9 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
         pr.prefix = variant
         for a in prog.forward:
             base = a.target.split("__")[0]
-            if "__" in a.target and (base in rule.state or base == "W"):
-                f = wfmt if base == "W" else fmts[base]
-                lines.append(f'{a.target} = {pr.assign(a.expr, f, f"tag + {repr("." + base)}")}')
+            if "__" in a.target and (base in rule.state or base == "dW" or (base == "W" and a.target != "W__0")):
+                f = wfmt if base in ("W", "dW") else fmts[base]
+                lines.append(f'{a.target} = {pr.assign(a.expr, f, "tag + " + repr("." + base))}')
                 env[a.target] = Val(a.target, f.frac, f.mag)
             else:  # a schedule or another intermediate: its natural format (a table for expressions in t)
                 v = pr.val(a.expr, 0)
@@ -495,7 +515,7 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
         "schedules": {k: str(v) for k, v in rule.schedules.items()},
         "constants": consts,
         "formats": {**{v: f.to_dict() for v, f in fmts.items()}, **({"W": wfmt.to_dict()} if wfmt else {})},
-        "start": [prog.start[v] for v in rule.state] + ["W__0"],
+        "start": [prog.start[v] for v in rule.state] + [prog.start["W"]],
         "final": [prog.final[v] for v in rule.state] + [prog.weight],
         "modulators": [mangle(m) for m in rule.modulators],
         "params": [mangle(p) for p in rule.params if p not in consts],
@@ -506,12 +526,14 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
 
 
 # ------------------------------------------------------------------------------------------ network
-def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
-    """The template context of the generated module (``mode``: ``fixed`` or ``float``)."""
+def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, Any]:
+    """The template context of the generated module (``mode``: ``fixed`` or ``float``; in float mode
+    ``constants="quantised"`` multiplies by the constants the fixed-point code uses)."""
     if mode not in ("fixed", "float"):
         raise ValueError(f"unknown mode {mode!r}")
     fixed = mode == "fixed"
     prof = Profile(ir)
+    prof.float_constants = constants
     g = ir.graph
     pops = {p.name: p for p in ir.nodes("population")}
     projs = ir.projections()
@@ -523,10 +545,8 @@ def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
     masks: dict[str, dict[str, Any]] = {}
     out_fmt: dict[str, Fmt] = {}  # per node: the format of its per-step output in the step
 
-    for name, inp in inputs.items():
-        out_fmt[name] = prof.fmt(name, "input")
-    for name in modules:
-        out_fmt[name] = prof.fmt(name, "input")  # a module feeding a projection is quantised like an input
+    for name in list(inputs) + list(modules):  # a module feeding a projection is quantised like an input
+        out_fmt[name] = prof.fmt(name, "input", register=any(e.source == name for e in projs))
     # populations: state formats, parameter tensors
     pop_fmts: dict[str, dict[str, Fmt]] = {}
     pop_pfmts: dict[str, dict[str, Fmt]] = {}
@@ -585,8 +605,8 @@ def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
             for v, vd in e.rule.state.items():
                 state.append({"name": f"{e.name}__{v}", "shape": RULE_SCOPE_SHAPE[vd.scope](e), "init": vd.init,
                               "format": sf[v].to_dict()})
-            state.append({"name": f"{e.name}__W", "shape": [e.pre, e.post], "init": None, "from": f"{e.name}__W",
-                          "format": wf.to_dict()})
+            state.append({"name": f"{e.name}__dW", "shape": [e.pre, e.post], "init": 0.0, "format": wf.to_dict()})
+            prof.used[f"{e.name}.dW"] = wf  # the per-sample deviation of the plastic weights, W = W0 + dW
     state.append({"name": "t", "shape": [], "init": 0.0, "format": Fmt(31, 0, True, "wrap", "counter").to_dict()})
 
     # generated functions, one per (model or rule, constants, formats)
@@ -665,10 +685,14 @@ def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
                 if e.target != p.name:
                     continue
                 src = f'st["{e.name}__delay"]' if e.delay else quantised(e.source)
-                W = f'st["{e.name}__W"]' if e.plastic else f'P["{e.name}__W"]'
-                code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
+                W = f'(P["{e.name}__W"] + st["{e.name}__dW"])' if e.plastic else f'P["{e.name}__W"]'
                 sf = out_fmt[e.source]
-                terms.append(Val(code, sf.frac + w_fmt[e.name].frac, sf.mag + w_fmt[e.name].mag + int_bits(e.pre)))
+                mag = sf.mag + w_fmt[e.name].mag + int_bits(e.pre)
+                if fixed and mag <= 53:  # every partial sum below 2**53: float64 BLAS computes it exactly
+                    code = f"rt.imatmul({src}, {W})"
+                else:
+                    code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
+                terms.append(Val(code, sf.frac + w_fmt[e.name].frac, mag))
                 fterms.append(code)
                 if e.bias:
                     bf = w_fmt[e.name + ".b"]
@@ -688,6 +712,7 @@ def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
             states = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
             outs = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
             body.append(f'y_{p.name}, {outs} = neuron_{pop_variant[p.name]}(I_{p.name}, t2, rng, ST, "{p.name}", {states}{params})')
+            body.append(f'if REC is not None:\n    REC["{p.name}"] = y_{p.name}')
         else:
             e = next(x for x in projs if x.name == op["projection"])
             assert e.rule is not None
@@ -705,12 +730,13 @@ def lower(ir: IR, mode: str = "fixed") -> dict[str, Any]:
                 kw.append(f"{mangle(m)}={shaped}")
             consts = constants_of(e.rule_params)
             kw += [f'{mangle(q)}=P["{e.name}__{q}"]' for q in e.rule.params if q not in consts]
-            args = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__W"]']
-            outs = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__W"]']
+            args = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]']
+            outs = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]']
+            kw.append(f'W0=P["{e.name}__W"]')
             body.append(f'{", ".join(outs)} = rule_{rule_variant[e.name]}({", ".join(args)}, {", ".join(kw)}, '
                         f't=t3, tc=tc3, rng=rng, ST=ST, tag="{e.name}")')
             if e.density < 1.0:
-                body.append(f'st["{e.name}__W"] = st["{e.name}__W"] * self.masks["{e.name}__W"]')
+                body.append(f'st["{e.name}__dW"] = st["{e.name}__dW"] * self.masks["{e.name}__W"]')
     for e in projs:
         if e.delay:
             later_delay.append(f'st["{e.name}__delay"] = {quantised(e.source)}')
@@ -782,13 +808,13 @@ def _tensor(name: str, p: Any, shape: list[int], f: Fmt, fan_in: int = 1) -> dic
     return d
 
 
-def generate(ir: IR, digest: str = "", mode: str = "fixed") -> str:
-    """The generated module's source text."""
+def generate(ir: IR, digest: str = "", mode: str = "fixed", constants: str = "exact") -> str:
+    """The generated module's source text (options as :func:`lower`)."""
     import pprint
 
     from snnspec import __version__
 
-    ctx = lower(ir, mode=mode)
+    ctx = lower(ir, mode=mode, constants=constants)
     meta_text = pprint.pformat(ctx.pop("meta"), indent=1, width=110, sort_dicts=False)
     return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)
 

@@ -1,0 +1,337 @@
+"""Runtime of the generated fixed-point NumPy code: fitting to a format, rounding, tables and the model API.
+
+Generated modules subclass :class:`Runtime` and implement ``_step`` (one step on integer arrays). State is
+a flat ``dict[str, ndarray]`` of int64 (float64 in float mode): per neuron ``[B, N]``; per rule scope
+``pre [B, pre, 1]``, ``post [B, 1, post]``, ``synapse [B, pre, post]``, ``projection [B, 1, 1]``; the plastic
+weights per sample ``[B, pre, post]``; the step counter ``t`` ``[B]``. Floats appear only at the boundary:
+:func:`quantise` of the inputs and the modulators, :func:`dequantise` of the outputs; ANN modules run in
+float64 on the host. ``stats`` keeps per variable the integer range every assignment produced and how many
+elements saturated (or wrapped): :meth:`Runtime.report` compares it with the representable range.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+M32 = 0xFFFFFFFF
+
+
+class FixedOverflowError(ArithmeticError):
+    """An assignment left its variable's range under the ``error`` overflow policy."""
+
+
+# ------------------------------------------------------------------------------------- arithmetic
+def fit(x: Any, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]] | None) -> np.ndarray:
+    """x fitted to [lo, hi]: ``saturate`` clips, ``wrap`` keeps the low bits (two's complement), ``error``
+    raises. The range used and the count of fitted elements are accumulated in ``ST[key]``."""
+    x = np.asarray(x, dtype=np.int64)
+    mn, mx = int(x.min(initial=0)), int(x.max(initial=0))
+    rec = None
+    if ST is not None:
+        rec = ST.get(key)
+        if rec is None:
+            rec = ST[key] = [mn, mx, 0]
+        else:
+            if mn < rec[0]:
+                rec[0] = mn
+            if mx > rec[1]:
+                rec[1] = mx
+    if mn >= lo and mx <= hi:
+        return x
+    bad = int(np.count_nonzero((x < lo) | (x > hi)))
+    if rec is not None:
+        rec[2] += bad
+    if policy == "error":
+        raise FixedOverflowError(f"{key}: {bad} values left the range [{lo}, {hi}] (overflow policy 'error')")
+    if policy == "wrap":
+        span = hi - lo + 1
+        return ((x - lo) & (span - 1)) + lo
+    return np.clip(x, lo, hi)
+
+
+def quantise(x: Any, frac: int, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]] | None) -> np.ndarray:
+    """A float array at the boundary as integers: floor(x * 2**frac + 1/2) (half up), then fitted."""
+    q = np.floor(np.asarray(x, dtype=np.float64) * 2.0**frac + 0.5)
+    q = np.clip(q, -(2.0**62), 2.0**62).astype(np.int64)
+    return fit(q, lo, hi, policy, key, ST)
+
+
+def dequantise(x: np.ndarray, frac: int) -> np.ndarray:
+    return np.asarray(x, dtype=np.float64) * 2.0**-frac
+
+
+def imatmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The integer product a @ b (b per sample when 3-d) through float64 BLAS. Exact: the generator uses
+    it only where the bound analysis proves every partial sum below 2**53."""
+    af = a.astype(np.float64)
+    bf = b.astype(np.float64)
+    out = np.matmul(af[:, None, :], bf)[:, 0] if b.ndim == 3 else af @ bf
+    return out.astype(np.int64)
+
+
+def hash32(seed: int, site: int, t: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """A counter-based 32-bit hash of (seed, site, t, idx), in int64 without overflow: every multiplier is
+    below 2**31 and every operand below 2**32."""
+    h = (seed * 0x9E3779B1 + site * 0x85EBCA77 + (t & M32) * 0x7FEB352D + idx) & M32
+    h ^= h >> 16
+    h = (h * 0x7FEB352D) & M32
+    h ^= h >> 15
+    h = (h * 0x2C1B3C6D) & M32
+    h ^= h >> 16
+    return h
+
+
+def sround(x: Any, k: int, site: int, rng: tuple[int, np.ndarray]) -> np.ndarray:
+    """x >> k rounded stochastically: floor((x + r) / 2**k) with r uniform in [0, 2**k) from
+    :func:`hash32` (seed, site, the row's step counter t, the element's flat index within the row)."""
+    x = np.asarray(x, dtype=np.int64)
+    seed, t = rng
+    B = x.shape[0] if x.ndim else 1
+    n = x.size // max(B, 1)
+    idx = np.arange(n, dtype=np.int64).reshape((1,) + x.shape[1:]) if x.ndim else np.int64(0)
+    tt = t.reshape((-1,) + (1,) * (x.ndim - 1)) if x.ndim else t
+    h = hash32(seed, site, tt, idx)
+    r = h >> (32 - k) if k <= 32 else h << (k - 32)
+    return (x + r) >> k
+
+
+def table(fn: Callable[[float], float], t_max: int, frac: int, bits: int, signed: bool) -> np.ndarray:
+    """round(fn(t) * 2**frac) for t = 1..t_max (nearest, half up; saturated to the bits), index 0 = t 1."""
+    hi = (1 << (bits - 1)) - 1 if signed else (1 << bits) - 1
+    lo = -(1 << (bits - 1)) if signed else 0
+    vals = [min(max(math.floor(fn(float(t)) * 2.0**frac + 0.5), lo), hi) for t in range(1, t_max + 1)]
+    return np.array(vals[:1] + vals, dtype=np.int64)
+
+
+def fsign(x: float) -> float:
+    return float((x > 0) - (x < 0))
+
+
+# ---------------------------------------------------------------------------------------- modules
+ACT = {
+    "identity": lambda x: x,
+    "relu": lambda x: np.maximum(x, 0.0),
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "tanh": np.tanh,
+    "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
+    "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
+    "softplus": lambda x: np.logaddexp(0.0, x),
+}
+
+
+class MLP:
+    """A float64 MLP on the host (the boundary): layers as (W [in, out], b [out])."""
+
+    def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
+        self.layers = []
+        for a, b in meta["layers"]:
+            bound = 1.0 / math.sqrt(a)
+            self.layers.append([gen.uniform(-bound, bound, (a, b)), gen.uniform(-bound, bound, (b,))])
+        self.act, self.out_act = ACT[meta["activation"]], ACT[meta["output_activation"]]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        for i, (W, b) in enumerate(self.layers):
+            x = x @ W + b
+            x = self.act(x) if i < len(self.layers) - 1 else self.out_act(x)
+        return x
+
+
+class Constant:
+    def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
+        self.value = draw(meta["init"], (meta["size"],), gen)
+        self.out_act = ACT[meta["output_activation"]]
+
+    def __call__(self, like: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.out_act(self.value), like.shape[:-1] + self.value.shape).copy()
+
+
+def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: np.random.Generator, fan_in: int = 1) -> np.ndarray:
+    dist, scale = init["dist"], float(init.get("scale", 1.0))
+    if dist == "constant":
+        out = np.full(shape, float(init["value"]))
+    elif dist == "uniform":
+        out = gen.uniform(float(init["low"]), float(init["high"]), shape)
+    elif dist == "normal":
+        out = gen.normal(float(init["mean"]), float(init["std"]), shape)
+    else:
+        bound = float(init.get("gain", 1.0)) / math.sqrt(max(fan_in, 1))
+        out = gen.uniform(-bound, bound, shape)
+    return out * scale
+
+
+# ---------------------------------------------------------------------------------------- runtime
+class Runtime:
+    """The model API: ``init_state(B)``, ``step(inputs, state)``, ``run(window, state)``,
+    ``reset_rows(state, done)``, ``report()``; ``tensors()`` and ``load_tensors`` move weights between models
+    (``load_tensors`` takes floats and quantises them)."""
+
+    META: dict[str, Any] = {}
+
+    def __init__(self, seed: int = 0) -> None:
+        meta = self.META
+        self.fixed = meta["mode"] == "fixed"
+        self.seed = int(meta["seed"])
+        self.stats: dict[str, list[int]] = {}
+        self.recording: dict[str, np.ndarray] | None = None  # a dict: every population's output of the last step
+        gen = np.random.default_rng(seed)
+        self.float_tensors: dict[str, np.ndarray] = {}
+        self.masks: dict[str, np.ndarray] = {}
+        for t in meta["tensors"]:
+            shape = tuple(t["shape"])
+            value = draw(t["init"], shape, gen, t.get("fan_in", 1)) if "init" in t else np.full(shape, float(t["value"]))
+            if t["name"] in meta["masks"]:
+                m = meta["masks"][t["name"]]
+                mask = np.random.default_rng(m["seed"]).random(shape) < m["p"]
+                self.masks[t["name"]] = mask.astype(np.int64 if self.fixed else np.float64)
+                value = value * mask
+            self.float_tensors[t["name"]] = value
+        self.mods: dict[str, Any] = {}
+        for name, m in meta["modules"].items():
+            self.mods[name] = MLP(m, gen) if m["module"] == "mlp" else Constant(m, gen) if m["module"] == "constant" else None
+            if self.mods[name] is None:
+                raise NotImplementedError(f"module kind '{m['module']}' is not supported by the fixed-point backend yet")
+        self.P: dict[str, np.ndarray] = {}
+        self.load_tensors(self.float_tensors)
+
+    # -- parameters ---------------------------------------------------------------------------
+    def load_tensors(self, values: Mapping[str, Any]) -> None:
+        """Set parameters from float arrays (quantised to their formats in fixed mode; saturation counted
+        under ``<name>``). Unknown names are an error; missing ones keep their values."""
+        fmts = {t["name"]: t["format"] for t in self.META["tensors"]}
+        for name, v in values.items():
+            if name not in fmts:
+                raise KeyError(f"unknown tensor {name!r}; this network has {sorted(fmts)}")
+            v = np.asarray(v, dtype=np.float64)
+            self.float_tensors[name] = v
+            if self.fixed:
+                f = fmts[name]
+                self.P[name] = quantise(v, f["frac"], f["lo"], f["hi"], f["overflow"], name.replace("__", "."), self.stats)
+            else:
+                self.P[name] = v.copy()
+
+    def dequantised(self) -> dict[str, np.ndarray]:
+        """The parameters as the floats they stand for (the weights a float reference should use)."""
+        fmts = {t["name"]: t["format"] for t in self.META["tensors"]}
+        if not self.fixed:
+            return {k: v.copy() for k, v in self.P.items()}
+        return {k: dequantise(v, fmts[k]["frac"]) for k, v in self.P.items()}
+
+    @property
+    def input_sizes(self) -> dict[str, int]:
+        return {k: v["size"] for k, v in self.META["inputs"].items()}
+
+    @property
+    def output_names(self) -> list[str]:
+        return list(self.META["outputs"])
+
+    # -- state --------------------------------------------------------------------------------
+    def init_state(self, batch: int) -> dict[str, np.ndarray]:
+        """The state of ``batch`` fresh samples (step counter 0: the first step is t = 1)."""
+        st: dict[str, np.ndarray] = {}
+        dt = np.int64 if self.fixed else np.float64
+        for s in self.META["state"]:
+            shape = (batch, *s["shape"])
+            if s["name"] == "t":
+                st["t"] = np.zeros(batch, dtype=np.int64)
+            elif self.fixed:
+                f = s["format"]
+                st[s["name"]] = np.full(shape, quantise(s["init"], f["frac"], f["lo"], f["hi"], "saturate", s["name"], None), dtype=dt)
+            else:
+                st[s["name"]] = np.full(shape, float(s["init"]), dtype=dt)
+        return st
+
+    def reset_rows(self, state: Mapping[str, np.ndarray], done: Any) -> dict[str, np.ndarray]:
+        """Fresh state where ``done`` (bool ``[B]``); other rows untouched."""
+        done = np.asarray(done, dtype=bool)
+        fresh = self.init_state(done.shape[0])
+        out = {}
+        for k, v in state.items():
+            mask = done.reshape((-1,) + (1,) * (v.ndim - 1))
+            out[k] = np.where(mask, fresh[k], v)
+        return out
+
+    # -- running --------------------------------------------------------------------------------
+    def step(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """One step: ``inputs[name]`` is ``[B, ...]`` float; returns float outputs ``[B, size]`` and the state."""
+        X = {k: np.asarray(v, dtype=np.float64) for k, v in inputs.items()}
+        missing = set(self.META["inputs"]) - set(X)
+        if missing:
+            raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
+        return self._step(self.P, X, dict(state), self.stats)
+
+    def run(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None
+            ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """A window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state."""
+        need = list(self.output_names if outputs is None else outputs)
+        T = next(iter(inputs.values())).shape[0]
+        st = dict(state)
+        outs: dict[str, list[np.ndarray]] = {k: [] for k in need}
+        for k in range(T):
+            o, st = self.step({n: v[k] for n, v in inputs.items()}, st)
+            for n in need:
+                outs[n].append(o[n])
+        return {n: np.stack(v) for n, v in outs.items()}, st
+
+    def _step(self, P: dict[str, np.ndarray], X: dict[str, np.ndarray], st: dict[str, np.ndarray],
+              ST: dict[str, list[int]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:  # pragma: no cover
+        raise NotImplementedError
+
+    # -- report ---------------------------------------------------------------------------------
+    def report(self) -> list[dict[str, Any]]:
+        """Per variable: its format, the representable range, the range used so far (both as reals) and the
+        number of elements that were saturated (or wrapped)."""
+        rows = []
+        for key, f in self.META["formats"].items():
+            rec = self.stats.get(key)
+            scale = 2.0 ** -f["frac"]
+            row = {"variable": key, "class": f["class"], "bits": f["bits"], "frac": f["frac"], "signed": f["signed"],
+                   "overflow": f["overflow"], "range": [f["lo"] * scale, f["hi"] * scale]}
+            if rec is not None:
+                row["used"] = [rec[0] * scale, rec[1] * scale]
+                span = max(abs(f["lo"]), abs(f["hi"]))
+                row["headroom_bits"] = round(math.log2(span / max(abs(rec[0]), abs(rec[1]), 1)), 2)
+                row["overflows"] = rec[2]
+            rows.append(row)
+        return rows
+
+    def report_text(self) -> str:
+        lines = [f"{'variable':<22} {'class':<14} {'bits':>4} {'frac':>4}  {'representable':<26} {'used':<26} {'overflows':>9}"]
+        for r in self.report():
+            rng = f"[{r['range'][0]:.4g}, {r['range'][1]:.4g}]"
+            used = f"[{r['used'][0]:.4g}, {r['used'][1]:.4g}]" if "used" in r else "-"
+            lines.append(f"{r['variable']:<22} {r['class']:<14} {r['bits']:>4} {r['frac']:>4}  {rng:<26} {used:<26} {r.get('overflows', '-'):>9}")
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------ calibration
+def calibrate(model: Runtime, steps: int = 100, batch: int = 8, seed: int = 0) -> list[dict[str, Any]]:
+    """Run ``model`` on standard-normal inputs (``steps`` x ``batch``, from ``seed``) and return its report:
+    per variable the range used against the representable range and the overflow count."""
+    gen = np.random.default_rng(seed)
+    window = {}
+    for name, meta in model.META["inputs"].items():
+        shape = (steps, batch) + ((meta["history"], meta["size"]) if meta["history"] > 1 else (meta["size"],))
+        window[name] = gen.standard_normal(shape)
+    model.stats.clear()
+    model.run(window, model.init_state(batch))
+    return model.report()
+
+
+def write_report(ir: Any, folder: Any, steps: int = 100, batch: int = 8) -> list[Any]:
+    """``quantization.txt`` and ``quantization.json`` in ``folder``: the calibration report of ``ir``."""
+    import json
+    from pathlib import Path
+
+    from snnspec.api import load
+
+    model = load(ir, backend="fixed")
+    rows = calibrate(model, steps, batch)
+    folder = Path(folder)
+    head = (f"quantisation report of {ir.name}: calibration run of {steps} steps x {batch} samples of standard-normal "
+            f"inputs; rounding {model.META['rounding']}, seed {model.META['seed']}, t_max {model.META['t_max']}\n")
+    (folder / "quantization.txt").write_text(head + model.report_text() + "\n")
+    (folder / "quantization.json").write_text(json.dumps({"steps": steps, "batch": batch, "variables": rows}, indent=1) + "\n")
+    return [folder / "quantization.txt", folder / "quantization.json"]
