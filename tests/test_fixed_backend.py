@@ -317,3 +317,14 @@ def test_tiny_plastic_float_vs_fixed() -> None:
                 same += int((s == fl.recording[p]).sum())
                 total += s.size
     assert same / total >= 0.99
+
+
+@pytest.mark.parametrize("spec", __import__("conftest").network_specs(), ids=lambda p: p.name)
+def test_every_network_spec_runs_in_fixed_point(spec: Path) -> None:
+    m = snnspec.load(spec, backend="fixed")
+    gen = np.random.default_rng(0)
+    X = {k: gen.normal(size=(3, 2) + ((v["history"], v["size"]) if v["history"] > 1 else (v["size"],)))
+         for k, v in m.META["inputs"].items()}
+    out, st_ = m.run(X, m.init_state(2))
+    assert all(np.all(np.isfinite(v)) for v in out.values())
+    assert all(v.dtype == np.int64 for v in st_.values())

@@ -689,7 +689,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
                 sf = out_fmt[e.source]
                 mag = sf.mag + w_fmt[e.name].mag + int_bits(e.pre)
                 if fixed and mag <= 53:  # every partial sum below 2**53: float64 BLAS computes it exactly
-                    code = f"rt.imatmul({src}, {W})"
+                    code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
                 else:
                     code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
                 terms.append(Val(code, sf.frac + w_fmt[e.name].frac, mag))
@@ -713,7 +713,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
             outs = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
             body.append(f'y_{p.name}, {outs} = neuron_{pop_variant[p.name]}(I_{p.name}, t2, rng, ST, "{p.name}", {states}{params})')
             body.append(f'if REC is not None:\n    REC["{p.name}"] = y_{p.name}')
-        else:
+        elif op["op"] == "plasticity":
             e = next(x for x in projs if x.name == op["projection"])
             assert e.rule is not None
             body.append(f"# plasticity of {e.name}: rule {e.rule.name}")

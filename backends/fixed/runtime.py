@@ -24,16 +24,22 @@ class FixedOverflowError(ArithmeticError):
 
 
 # ------------------------------------------------------------------------------------- arithmetic
+_MIN, _MAX = np.minimum.reduce, np.maximum.reduce
+
+
 def fit(x: Any, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]] | None) -> np.ndarray:
     """x fitted to [lo, hi]: ``saturate`` clips, ``wrap`` keeps the low bits (two's complement), ``error``
     raises. The range used and the count of fitted elements are accumulated in ``ST[key]``."""
-    x = np.asarray(x, dtype=np.int64)
-    mn, mx = int(x.min(initial=0)), int(x.max(initial=0))
+    if not isinstance(x, np.ndarray) or x.dtype != np.int64:
+        x = np.asarray(x, dtype=np.int64)
+    if x.size == 0:
+        return x
+    mn, mx = int(_MIN(x, axis=None)), int(_MAX(x, axis=None))
     rec = None
     if ST is not None:
         rec = ST.get(key)
         if rec is None:
-            rec = ST[key] = [mn, mx, 0]
+            rec = ST[key] = [min(mn, 0), max(mx, 0), 0]
         else:
             if mn < rec[0]:
                 rec[0] = mn
@@ -67,7 +73,7 @@ def imatmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The integer product a @ b (b per sample when 3-d) through float64 BLAS. Exact: the generator uses
     it only where the bound analysis proves every partial sum below 2**53."""
     af = a.astype(np.float64)
-    bf = b.astype(np.float64)
+    bf = b if b.dtype == np.float64 else b.astype(np.float64)
     out = np.matmul(af[:, None, :], bf)[:, 0] if b.ndim == 3 else af @ bf
     return out.astype(np.int64)
 
@@ -139,6 +145,29 @@ class MLP:
         return x
 
 
+class ConvHistory:
+    """RMA's adaptation module in float64 on the host: a per-frame linear embedding, 1-D convolutions over
+    the window, a linear head. Input ``[B, history * size]`` (frames flattened) or ``[B, history, size]``."""
+
+    def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
+        (a, b), (c, d) = meta["layers"][0], meta["layers"][-1]
+        self.history = meta["history"]
+        u = lambda fan, shape: gen.uniform(-1 / math.sqrt(fan), 1 / math.sqrt(fan), shape)  # noqa: E731
+        self.embed = (u(a, (a, b)), u(a, (b,)))
+        self.convs = [(u(cv["in"] * cv["kernel"], (cv["out"], cv["in"], cv["kernel"])), u(cv["in"] * cv["kernel"], (cv["out"],)),
+                       cv["kernel"], cv["stride"]) for cv in meta["convs"]]
+        self.head = (u(c, (c, d)), u(c, (d,)))
+        self.act, self.out_act = ACT[meta["activation"]], ACT[meta["output_activation"]]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = x.reshape(x.shape[0], self.history, -1)
+        h = self.act(x @ self.embed[0] + self.embed[1]).transpose(0, 2, 1)  # [B, E, H]
+        for W, b, k, s in self.convs:
+            win = np.lib.stride_tricks.sliding_window_view(h, k, axis=2)[:, :, ::s, :]  # [B, C, L, K]
+            h = self.act(np.einsum("bclk,ock->bol", win, W) + b[:, None])
+        return self.out_act(h.reshape(h.shape[0], -1) @ self.head[0] + self.head[1])
+
+
 class Constant:
     def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
         self.value = draw(meta["init"], (meta["size"],), gen)
@@ -190,9 +219,7 @@ class Runtime:
             self.float_tensors[t["name"]] = value
         self.mods: dict[str, Any] = {}
         for name, m in meta["modules"].items():
-            self.mods[name] = MLP(m, gen) if m["module"] == "mlp" else Constant(m, gen) if m["module"] == "constant" else None
-            if self.mods[name] is None:
-                raise NotImplementedError(f"module kind '{m['module']}' is not supported by the fixed-point backend yet")
+            self.mods[name] = {"mlp": MLP, "constant": Constant, "conv_history": ConvHistory}[m["module"]](m, gen)
         self.P: dict[str, np.ndarray] = {}
         self.load_tensors(self.float_tensors)
 
@@ -209,6 +236,7 @@ class Runtime:
             if self.fixed:
                 f = fmts[name]
                 self.P[name] = quantise(v, f["frac"], f["lo"], f["hi"], f["overflow"], name.replace("__", "."), self.stats)
+                self.P[name + "__f64"] = self.P[name].astype(np.float64)  # the same integers, for rt.imatmul
             else:
                 self.P[name] = v.copy()
 
@@ -217,7 +245,7 @@ class Runtime:
         fmts = {t["name"]: t["format"] for t in self.META["tensors"]}
         if not self.fixed:
             return {k: v.copy() for k, v in self.P.items()}
-        return {k: dequantise(v, fmts[k]["frac"]) for k, v in self.P.items()}
+        return {k: dequantise(v, fmts[k]["frac"]) for k, v in self.P.items() if k in fmts}
 
     @property
     def input_sizes(self) -> dict[str, int]:
