@@ -328,3 +328,27 @@ def test_every_network_spec_runs_in_fixed_point(spec: Path) -> None:
     out, st_ = m.run(X, m.init_state(2))
     assert all(np.all(np.isfinite(v)) for v in out.values())
     assert all(v.dtype == np.int64 for v in st_.values())
+
+
+@pytest.mark.equivalence
+def test_float_reference_equals_the_torch_backend() -> None:
+    """The float64 NumPy reference (the same generated programs as the fixed-point code) against the Torch
+    backend with the same weights: SMA with plasticity, 40 steps, to rounding error; and a fixed-point
+    model takes the Torch weights too."""
+    torch = pytest.importorskip("torch")
+    spec = ROOT / "specs" / "sma.yaml"
+    tm = snnspec.load(spec, backend="torch", dtype=torch.float64)
+    fl = snnspec.load(spec, backend="fixed", mode="float")
+    fl.load_torch(tm)
+    B, T = 4, 40
+    r = np.random.default_rng(0)
+    X = {k: r.normal(size=(T, B, v)) for k, v in fl.input_sizes.items()}
+    with torch.no_grad():
+        ot, _ = tm.run({k: torch.tensor(v) for k, v in X.items()}, tm.init_state(B))
+    of, _ = fl.run(X, fl.init_state(B))
+    for k in ot:
+        assert np.allclose(ot[k].numpy(), of[k], rtol=0, atol=1e-12), k
+    fx = snnspec.load(spec, backend="fixed")
+    fx.load_torch(tm)
+    W = tm.tensors()["obs_h1__W"].detach().numpy()
+    assert np.abs(fx.dequantised()["obs_h1__W"] - W).max() <= 2.0 ** -(fx.META["formats"]["obs_h1.W"]["frac"] + 1)

@@ -286,6 +286,8 @@ class FixedPrinter(Printer):
                 a = self.shift(a, excess + 1)
             else:
                 b = self.shift(b, excess + 1)
+        if a.mag <= 1 and a.frac == 0 and a.literal is None:
+            a, b = b, a
         if b.mag <= 1 and b.frac == 0 and a.literal is None and b.literal is None:  # a spike or a boolean
             return Val(f"({a.code} * {b.code})", a.frac, a.mag)
         return Val(f"({a.code} * {b.code})", a.frac + b.frac, a.mag + b.mag)
@@ -411,7 +413,7 @@ def param_bound(p: Any, fan_in: int = 1) -> float:
 
 
 def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, in_fmt: Fmt | None,
-                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt]) -> dict[str, Any]:
+                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt], site_base: int = 0) -> dict[str, Any]:
     model = pop.model
     consts = constants_of(pop.params)
     prog = neuron_program(model, with_adjoint=False, constants=consts)
@@ -435,6 +437,7 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
             env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
         pr = FixedPrinter(env, prof, f"neuron model {model.name}", tables)
         pr.prefix = variant
+        pr.site_base = site_base
         var_of = {}
         for a in prog.forward:
             if a.kind == "spike":
@@ -619,7 +622,8 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
         if key not in neurons:
             same = sum(1 for k in neurons if k[0] == p.model.name)
             variant = p.model.name if same == 0 else f"{p.model.name}_{same + 1}"
-            neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name])
+            neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name],
+                                          site_base=500_000 + 1000 * len(neurons))
         pop_variant[p.name] = neurons[key]["name"]
     rules: dict[tuple, dict[str, Any]] = {}
     rule_variant: dict[str, str] = {}

@@ -240,6 +240,16 @@ class Runtime:
             else:
                 self.P[name] = v.copy()
 
+    def load_torch(self, model: Any) -> None:
+        """Take the parameters of a Torch-backend model of the same spec: its tensors (quantised here) and
+        the layers of its MLP modules (floats on the host)."""
+        self.load_tensors({k: v.detach().double().cpu().numpy() for k, v in model.tensors().items() if k in self.float_tensors})
+        for name, mod in self.mods.items():
+            if isinstance(mod, MLP):
+                lins = [m for m in model.mods[name].net if hasattr(m, "weight")]
+                mod.layers = [[lin.weight.detach().double().numpy().T.copy(), lin.bias.detach().double().numpy().copy()]
+                              for lin in lins]
+
     def dequantised(self) -> dict[str, np.ndarray]:
         """The parameters as the floats they stand for (the weights a float reference should use)."""
         fmts = {t["name"]: t["format"] for t in self.META["tensors"]}
