@@ -352,3 +352,24 @@ def test_float_reference_equals_the_torch_backend() -> None:
     fx.load_torch(tm)
     W = tm.tensors()["obs_h1__W"].detach().numpy()
     assert np.abs(fx.dequantised()["obs_h1__W"] - W).max() <= 2.0 ** -(fx.META["formats"]["obs_h1.W"]["frac"] + 1)
+
+
+def test_function_of_a_variable_is_a_located_error(tmp_path: Path) -> None:
+    p = tmp_path / "f.yaml"
+    p.write_text("""snnspec: 1
+neurons:
+  squash:
+    state: {v: 0.0}
+    update:
+      - v = tanh(0.5 * v + I)
+    output: v
+network:
+  inputs: {x: {size: 2}}
+  readouts: {r: {model: squash, size: 2}}
+  projections: [{from: x, to: r}]
+  outputs: {y: r}
+""")
+    with pytest.raises(SpecError) as e:
+        snnspec.load(p, backend="fixed")
+    assert "f.yaml:5:5: neurons.squash.update: 'tanh' of a variable has no fixed-point form" in str(e.value)
+    assert snnspec.load(p, backend="fixed", mode="float").META["mode"] == "float"

@@ -162,7 +162,11 @@ class FixedPrinter(Printer):
         self.sites = 0
 
     # -- helpers ------------------------------------------------------------------------------
+    located: Any = None  # the Located definition of the model or rule being printed, for errors
+
     def fail(self, message: str) -> SpecError:
+        if self.located is not None:
+            return self.located.error(("update",), f"{message} (the fixed-point backend)", key=True)
         return self.p.src.error(self.p.where, f"{self.where}: {message} (the fixed-point backend)", key=True)
 
     def const(self, c: float) -> Val:
@@ -413,7 +417,7 @@ def param_bound(p: Any, fan_in: int = 1) -> float:
 
 
 def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, in_fmt: Fmt | None,
-                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt], site_base: int = 0) -> dict[str, Any]:
+                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt], site_base: int = 0, located: Any = None) -> dict[str, Any]:
     model = pop.model
     consts = constants_of(pop.params)
     prog = neuron_program(model, with_adjoint=False, constants=consts)
@@ -436,6 +440,7 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
         for p in prog.params:
             env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
         pr = FixedPrinter(env, prof, f"neuron model {model.name}", tables)
+        pr.located = located
         pr.prefix = variant
         pr.site_base = site_base
         var_of = {}
@@ -472,7 +477,7 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
 
 def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts: dict[str, Fmt],
                  pfmts: dict[str, Fmt], wfmt: Fmt | None, spre: Val | None, spost: Val | None,
-                 mfmts: dict[str, Fmt], site_base: int) -> dict[str, Any]:
+                 mfmts: dict[str, Fmt], site_base: int, located: Any = None) -> dict[str, Any]:
     rule = e.rule
     assert rule is not None
     consts = constants_of(e.rule_params)
@@ -496,6 +501,7 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
             if p not in consts:
                 env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
         pr = FixedPrinter(env, prof, f"rule {rule.name}", tables)
+        pr.located = located
         pr.site_base = site_base
         pr.prefix = variant
         for a in prog.forward:
@@ -623,7 +629,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
             same = sum(1 for k in neurons if k[0] == p.model.name)
             variant = p.model.name if same == 0 else f"{p.model.name}_{same + 1}"
             neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name],
-                                          site_base=500_000 + 1000 * len(neurons))
+                                          site_base=500_000 + 1000 * len(neurons), located=ir.spec.neurons.get(p.model.name))
         pop_variant[p.name] = neurons[key]["name"]
     rules: dict[tuple, dict[str, Any]] = {}
     rule_variant: dict[str, str] = {}
@@ -640,7 +646,8 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
         if key not in rules:
             same = sum(1 for k in rules if k[0] == e.rule.name)
             variant = e.rule.name if same == 0 else f"{e.rule.name}_{same + 1}"
-            rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], spre, spost, mf, site_base)
+            rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], spre, spost, mf, site_base,
+                                      located=ir.spec.rules.get(e.rule.name))
             site_base += rules[key]["sites"] + 1000
         rule_variant[e.name] = rules[key]["name"]
 
