@@ -74,7 +74,7 @@ class Unary(Node):
 
 
 @dataclass(frozen=True)
-class Binary(Node):
+class _Pair(Node):
     op: str
     left: Node
     right: Node
@@ -87,29 +87,18 @@ class Binary(Node):
 
 
 @dataclass(frozen=True)
-class Compare(Node):
-    op: str
-    left: Node
-    right: Node
-
-    def children(self) -> tuple[Node, ...]:
-        return (self.left, self.right)
-
-    def __str__(self) -> str:
-        return f"({self.left} {self.op} {self.right})"
+class Binary(_Pair):
+    """Arithmetic: ``+ - * / ** %``."""
 
 
 @dataclass(frozen=True)
-class Logic(Node):
-    op: str  # "and", "or"
-    left: Node
-    right: Node
+class Compare(_Pair):
+    """``< <= > >= == !=``: 1 where true, else 0."""
 
-    def children(self) -> tuple[Node, ...]:
-        return (self.left, self.right)
 
-    def __str__(self) -> str:
-        return f"({self.left} {self.op} {self.right})"
+@dataclass(frozen=True)
+class Logic(_Pair):
+    """``and``, ``or`` over truth values."""
 
 
 @dataclass(frozen=True)
