@@ -128,13 +128,21 @@ class Val:
     code: str
     frac: int
     mag: int
+    scope: tuple = ()  # which axes it varies along: (batch, neuron) or (batch, pre, post); () for a number
+    temp: bool = False  # code names a fresh int64 array this expression owns (it may be updated in place)
 
     @property
     def literal(self) -> int | None:
         try:
-            return int(self.code)
+            return int(self.code.strip("()"))
         except ValueError:
             return None
+
+
+def _join(a: tuple, b: tuple) -> tuple:
+    if not a or not b:
+        return a or b
+    return tuple(x or y for x, y in zip(a, b))
 
 
 def _only_t(n: Node) -> bool:
@@ -160,6 +168,11 @@ class FixedPrinter(Printer):
         self.where = where  # for messages: "neuron model m, equation ..."
         self.tables = tables
         self.sites = 0
+        self.stmts: list[str] = []
+
+    def flush(self) -> list[str]:
+        out, self.stmts = self.stmts, []
+        return out
 
     # -- helpers ------------------------------------------------------------------------------
     located: Any = None  # the Located definition of the model or rule being printed, for errors
@@ -186,6 +199,33 @@ class FixedPrinter(Printer):
         m = math.floor(c * 2.0**frac + 0.5)
         return Val(str(m) if m >= 0 else f"({m})", frac, abs(m).bit_length())
 
+    # -- straight-line code: in functions (``inplace``) every array operation gets a temporary, and an
+    # operation on a temporary of the result's shape updates it in place (no allocation, half the passes)
+    inplace = False
+
+    def emit(self, code: str, frac: int, mag: int, scope: tuple, temp: bool = True) -> Val:
+        if not self.inplace or not scope:
+            return Val(f"({code})", frac, mag, scope)
+        name = f"_t{self.ntemp}"
+        self.ntemp += 1
+        self.stmts.append(f"{name} = {code}")
+        return Val(name, frac, mag, scope, temp)
+
+    def update(self, v: Val, stmt: str, frac: int, mag: int) -> Val:
+        self.stmts.append(stmt)
+        return Val(v.code, frac, mag, v.scope, True)
+
+    def op(self, op: str, a: Val, b: Val, frac: int, mag: int) -> Val:
+        """``a op b`` for op in + - *, in place on a temporary operand of the result's shape."""
+        scope = _join(a.scope, b.scope)
+        if self.inplace and scope:
+            if a.temp and a.scope == scope:
+                return self.update(a, f"{a.code} {op}= {b.code}", frac, mag)
+            if b.temp and b.scope == scope:
+                stmt = f"{b.code} {op}= {a.code}" if op in "+*" else f"np.subtract({a.code}, {b.code}, out={b.code})"
+                return self.update(b, stmt, frac, mag)
+        return self.emit(f"{a.code} {op} {b.code}", frac, mag, scope)
+
     def shift(self, v: Val, k: int) -> Val:
         """v >> k with the profile's rounding (k < 0: an exact left shift)."""
         if k == 0:
@@ -194,21 +234,31 @@ class FixedPrinter(Printer):
         if k < 0:
             if lit is not None:
                 return Val(str(lit << -k), v.frac - k, v.mag - k)
-            return Val(f"({v.code} << {-k})", v.frac - k, v.mag - k)
+            if self.inplace and v.temp:
+                return self.update(v, f"{v.code} <<= {-k}", v.frac - k, v.mag - k)
+            return self.emit(f"{v.code} << {-k}", v.frac - k, v.mag - k, v.scope)
         if v.mag == 0:
             return Val("0", v.frac - k, 0)
         mode = self.p.rounding
-        if mode == "floor":
-            code = f"({v.code} >> {k})"
-        elif mode == "nearest":
-            code = f"(({v.code} + {1 << (k - 1)}) >> {k})"
-        else:
+        frac, mag = v.frac - k, max(v.mag - k + (mode != "floor"), 1)
+        if mode == "stochastic":
             self.sites += 1
-            code = f"rt.sround({v.code}, {k}, {self.site_base + self.sites}, rng)"
-        return Val(code, v.frac - k, max(v.mag - k + (mode != "floor"), 1))
+            return self.emit(f"rt.sround({v.code}, {k}, {self.site_base + self.sites}, rng)", frac, mag, v.scope)
+        if self.inplace and v.scope:
+            if not v.temp:
+                v = self.emit(f"{v.code} + {1 << (k - 1)}" if mode == "nearest" else f"{v.code} >> {k}", frac, mag, v.scope)
+                if mode == "floor":
+                    return v
+            elif mode == "nearest":
+                self.stmts.append(f"{v.code} += {1 << (k - 1)}")
+            return self.update(v, f"{v.code} >>= {k}", frac, mag)
+        code = f"({v.code} >> {k})" if mode == "floor" else f"(({v.code} + {1 << (k - 1)}) >> {k})"
+        return Val(code, frac, mag, v.scope)
 
     site_base = 0
     prefix = "net"
+    ntemp = 0
+    t_scope: tuple = ()
 
     def rescale(self, v: Val, frac: int) -> Val:
         return self.shift(v, v.frac - frac)
@@ -236,8 +286,10 @@ class FixedPrinter(Printer):
                 return self.val(n.operand, hint)
             v = self.val(n.operand, hint)
             if n.op == "-":
-                return Val(f"(-{v.code})", v.frac, v.mag)
-            return Val(f"({v.code} == 0)", 0, 1)
+                if self.inplace and v.temp:
+                    return self.update(v, f"np.negative({v.code}, out={v.code})", v.frac, v.mag)
+                return self.emit(f"-{v.code}", v.frac, v.mag, v.scope)
+            return self.emit(f"({v.code} == 0).astype(np.int64)", 0, 1, v.scope)
         if isinstance(n, Binary):
             if n.op in "+-":
                 return self.sum(n.op, n.left, n.right, hint)
@@ -253,11 +305,11 @@ class FixedPrinter(Printer):
             raise self.fail(f"'{n.op}' needs a constant right operand in fixed point (or an expression in t alone)")
         if isinstance(n, Compare):
             a, b = self.pair(n.left, n.right, hint)
-            return Val(f"({a.code} {n.op} {b.code})", 0, 1)
+            return self.emit(f"({a.code} {n.op} {b.code}).astype(np.int64)", 0, 1, _join(a.scope, b.scope))
         if isinstance(n, Logic):
             a, b = self.val(n.left, hint), self.val(n.right, hint)
             op = "&" if n.op == "and" else "|"
-            return Val(f"(({a.code} != 0) {op} ({b.code} != 0))", 0, 1)
+            return self.emit(f"(({a.code} != 0) {op} ({b.code} != 0)).astype(np.int64)", 0, 1, _join(a.scope, b.scope))
         if isinstance(n, Call):
             return self.call_val(n, hint)
         raise TypeError(n)  # pragma: no cover
@@ -277,7 +329,7 @@ class FixedPrinter(Printer):
         excess = max(a.mag, b.mag) + 1 - MAX_MAG
         if excess > 0:  # both one step coarser, so that the sum fits
             a, b = self.shift(a, excess + 1), self.shift(b, excess + 1)
-        return Val(f"({a.code} {op} {b.code})", a.frac, max(a.mag, b.mag) + 1)
+        return self.op(op, a, b, a.frac, max(a.mag, b.mag) + 1)
 
     def product(self, x: Node, y: Node, hint: int) -> Val:
         """An exact int64 product (fractional counts add); when the magnitude bound would pass 2**62, the
@@ -293,29 +345,32 @@ class FixedPrinter(Printer):
         if a.mag <= 1 and a.frac == 0 and a.literal is None:
             a, b = b, a
         if b.mag <= 1 and b.frac == 0 and a.literal is None and b.literal is None:  # a spike or a boolean
-            return Val(f"({a.code} * {b.code})", a.frac, a.mag)
-        return Val(f"({a.code} * {b.code})", a.frac + b.frac, a.mag + b.mag)
+            return self.op("*", a, b, a.frac, a.mag)
+        return self.op("*", a, b, a.frac + b.frac, a.mag + b.mag)
 
     def call_val(self, n: Call, hint: int) -> Val:
         fn = n.fn
         if fn == "abs":
             v = self.val(n.args[0], hint)
-            return Val(f"np.abs({v.code})", v.frac, v.mag)
+            return self.emit(f"np.abs({v.code})", v.frac, v.mag, v.scope)
         if fn == "sign":
             v = self.val(n.args[0], hint)
-            return Val(f"np.sign({v.code})", 0, 1)
+            return self.emit(f"np.sign({v.code})", 0, 1, v.scope)
         if fn in ("min", "max"):
             a, b = self.pair(n.args[0], n.args[1], hint)
-            return Val(f"np.{'minimum' if fn == 'min' else 'maximum'}({a.code}, {b.code})", a.frac, max(a.mag, b.mag))
+            return self.emit(f"np.{'minimum' if fn == 'min' else 'maximum'}({a.code}, {b.code})", a.frac, max(a.mag, b.mag),
+                             _join(a.scope, b.scope))
         if fn == "clip":
             x = self.val(n.args[0], hint)
             lo, hi = (self.at(a.value, x.frac) if isinstance(a, Num) else self.rescale(self.val(a, hint), x.frac)
                       for a in n.args[1:])
-            return Val(f"np.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag))
+            return self.emit(f"np.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag),
+                             _join(x.scope, _join(lo.scope, hi.scope)))
         if fn == "where":
             c = self.val(n.args[0], hint)
             a, b = self.pair(n.args[1], n.args[2], hint)
-            return Val(f"np.where({c.code} != 0, {a.code}, {b.code})", a.frac, max(a.mag, b.mag))
+            return self.emit(f"np.where({c.code} != 0, {a.code}, {b.code})", a.frac, max(a.mag, b.mag),
+                             _join(c.scope, _join(a.scope, b.scope)))
         raise self.fail(f"'{fn}' of a variable has no fixed-point form (only expressions in t alone are tabulated)")
 
     def table(self, n: Node) -> Val:
@@ -327,7 +382,7 @@ class FixedPrinter(Printer):
         name = f"TAB_{self.prefix}_{len(self.tables)}"
         self.tables.append({"name": name, "frac": frac, "code": MathPrinter()(n), "text": str(n),
                             "bits": fmt_.bits, "signed": fmt_.signed})
-        return Val(f"{name}[tc]", frac, fmt_.bits - 1 if fmt_.signed else fmt_.bits)
+        return Val(f"{name}[tc]", frac, fmt_.bits - 1 if fmt_.signed else fmt_.bits, self.t_scope)
 
     def assign(self, n: Node, fmt: Fmt, key: str) -> str:
         """Code of ``n`` rescaled to ``fmt`` and fitted to its range (saturate / wrap / error, counted)."""
@@ -432,14 +487,15 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
             else:
                 lines.append(f"{a.target} = {pr(a.expr)}")
     else:
-        env = {v: Val(prog.start[v], fmts[v].frac, fmts[v].mag) for v in model.state}
-        env = {prog.start[v]: env[v] for v in model.state}
+        full = (True, True)  # scopes: (batch, neuron)
+        env = {prog.start[v]: Val(prog.start[v], fmts[v].frac, fmts[v].mag, full) for v in model.state}
         assert in_fmt is not None
-        env["I"] = Val("I", in_fmt.frac, in_fmt.mag)
-        env["t"] = Val("t", 0, 31)
+        env["I"] = Val("I", in_fmt.frac, in_fmt.mag, full)
+        env["t"] = Val("t", 0, 31, (True, False))
         for p in prog.params:
-            env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
+            env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag, (False, pop.params[p].scope == "neuron"))
         pr = FixedPrinter(env, prof, f"neuron model {model.name}", tables)
+        pr.inplace, pr.t_scope = True, (True, False)
         pr.located = located
         pr.prefix = variant
         pr.site_base = site_base
@@ -447,18 +503,21 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
         for a in prog.forward:
             if a.kind == "spike":
                 lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.int64)")
-                env["s"] = env["s_det"] = Val("s", 0, 1)  # no gradients here: the detached spike is the spike
+                env["s"] = env["s_det"] = Val("s", 0, 1, full)  # no gradients here: the detached spike is the spike
                 continue
             base = a.target.split("__")[0]
             if "__" in a.target and base in model.state:
                 f = fmts[base]
-                lines.append(f'{a.target} = {pr.assign(a.expr, f, "tag + " + repr("." + base))}')
-                env[a.target] = Val(a.target, f.frac, f.mag)
+                code = pr.assign(a.expr, f, "tag + " + repr("." + base))
+                lines += pr.flush()
+                lines.append(f"{a.target} = {code}")
+                env[a.target] = Val(a.target, f.frac, f.mag, full)
                 var_of[a.target] = base
             else:  # an intermediate (the spike argument): its natural format
                 v = pr.val(a.expr, 0)
+                lines += pr.flush()
                 lines.append(f"{a.target} = {v.code}")
-                env[a.target] = Val(a.target, v.frac, v.mag)
+                env[a.target] = Val(a.target, v.frac, v.mag, v.scope)
     return {
         "name": variant,
         "model": model.name,
@@ -490,17 +549,23 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
         for a in prog.forward:
             lines.append(f"{a.target if '__' in a.target else mangle(a.target)} = {pr(a.expr)}")
     else:
-        env: dict[str, Val] = {prog.start[v]: Val(prog.start[v], fmts[v].frac, fmts[v].mag) for v in rule.state}
+        # scopes: (batch, pre, post)
+        sc = {"projection": (False, False), "pre": (True, False), "post": (False, True), "synapse": (True, True)}
+        env: dict[str, Val] = {prog.start[v]: Val(prog.start[v], fmts[v].frac, fmts[v].mag, (True, *sc[vd.scope]))
+                               for v, vd in rule.state.items()}
         assert wfmt is not None and spre is not None and spost is not None
-        env["W0"] = Val("W0", wfmt.frac, wfmt.mag)
-        env["dW__0"] = Val("dW__0", wfmt.frac, wfmt.mag)
-        env["s_pre"], env["s_post"], env["t"] = spre, spost, Val("t", 0, 31)
-        for m in rule.modulators:
-            env[m] = Val(mangle(m), mfmts[m].frac, mfmts[m].mag)
+        env["W0"] = Val("W0", wfmt.frac, wfmt.mag, (False, True, True))
+        env["dW__0"] = Val("dW__0", wfmt.frac, wfmt.mag, (True, True, True))
+        env["s_pre"] = Val(spre.code, spre.frac, spre.mag, (True, True, False))
+        env["s_post"] = Val(spost.code, spost.frac, spost.mag, (True, False, True))
+        env["t"] = Val("t", 0, 31, (True, False, False))
+        for m, index in rule.modulators.items():
+            env[m] = Val(mangle(m), mfmts[m].frac, mfmts[m].mag, (True, *sc[index]))
         for p in rule.params:
             if p not in consts:
-                env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag)
+                env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag, (False, *sc[e.rule_params[p].scope]))
         pr = FixedPrinter(env, prof, f"rule {rule.name}", tables)
+        pr.inplace, pr.t_scope = True, (True, False, False)
         pr.located = located
         pr.site_base = site_base
         pr.prefix = variant
@@ -508,13 +573,17 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
             base = a.target.split("__")[0]
             if "__" in a.target and (base in rule.state or base == "dW" or (base == "W" and a.target != "W__0")):
                 f = wfmt if base in ("W", "dW") else fmts[base]
-                lines.append(f'{a.target} = {pr.assign(a.expr, f, "tag + " + repr("." + base))}')
-                env[a.target] = Val(a.target, f.frac, f.mag)
+                code = pr.assign(a.expr, f, "tag + " + repr("." + base))
+                lines += pr.flush()
+                lines.append(f"{a.target} = {code}")
+                scope = (True, True, True) if base in ("W", "dW") else (True, *sc[rule.state[base].scope])
+                env[a.target] = Val(a.target, f.frac, f.mag, scope)
             else:  # a schedule or another intermediate: its natural format (a table for expressions in t)
                 v = pr.val(a.expr, 0)
+                lines += pr.flush()
                 name = mangle(a.target)
                 lines.append(f"{name} = {v.code}")
-                env[a.target] = Val(name, v.frac, v.mag)
+                env[a.target] = Val(name, v.frac, v.mag, v.scope)
         sites = pr.sites
     return {
         "name": variant,
@@ -634,7 +703,6 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
     rules: dict[tuple, dict[str, Any]] = {}
     rule_variant: dict[str, str] = {}
     site_base = 0
-    prefix = "net"
     for e in projs:
         if e.rule is None:
             continue
