@@ -124,3 +124,21 @@ def test_png_without_graphviz(sma, tmp_path: Path, monkeypatch: pytest.MonkeyPat
     _, _, notes = write_outputs(sma, tmp_path / "mpl")
     assert (tmp_path / "mpl" / "graph.png").read_bytes()[:4] == b"\x89PNG"
     assert notes and "matplotlib" in notes[0]
+
+
+def test_experiment_specs_match_the_simulator() -> None:
+    """The network specs name the observation fields and the privileged size the environment produces."""
+    from snnspec.sim.observations import OBS_FIELDS
+    from snnspec.sim.randomization import PRIVILEGED_DIM
+
+    for name in ("sma.yaml", "sma_nonplastic.yaml", "sma_plastic.yaml", "sma_estimator.yaml"):
+        ir = build_ir(str(SPECS / name))
+        obs = ir.node("obs")
+        assert [(f[0], f[1]) for f in obs.fields] == [(n, s) for n, s, _ in OBS_FIELDS], name
+        for n, s, scale in OBS_FIELDS:
+            if isinstance(scale, float):
+                assert dict((f[0], f[2]) for f in obs.fields)[n] == scale, (name, n)
+        assert ir.node("privileged").size == PRIVILEGED_DIM
+    hist = build_ir(str(SPECS / "sma_estimator.yaml")).node("history")
+    assert hist.size == 48 + 12
+    assert build_ir(str(SPECS / "rma.yaml")).node("privileged").size == PRIVILEGED_DIM
