@@ -246,3 +246,29 @@ def test_every_network_spec_runs_forward_and_backward(path: Path) -> None:
     loss.backward()
     assert all(v.shape[:2] == (T, B) for v in out.values())
     assert st["t"].tolist() == [float(T)] * B
+
+
+def test_generated_code_is_cached_by_spec_hash(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from snnspec.api import generate_code, load_module
+    from snnspec.ir.build import build_ir
+
+    monkeypatch.setenv("SNNSPEC_CACHE", str(tmp_path))
+    ir = build_ir(str(SPECS / "sma.yaml"))
+    load_module(ir)
+    files = list((tmp_path / "torch").glob("sma_*.py"))
+    assert len(files) == 1
+    load_module(build_ir(str(SPECS / "sma.yaml")))
+    assert list((tmp_path / "torch").glob("sma_*.py")) == files  # same spec, same file
+    changed = tmp_path / "sma2.yaml"
+    changed.write_text((SPECS / "sma.yaml").read_text().replace("h3: {model: lif, size: 64}", "h3: {model: lif, size: 32}")
+                       .replace('"mu[128:192]"', '"mu[128:160]"'))
+    assert generate_code(build_ir(str(changed)))[1] != generate_code(ir)[1]
+
+
+def test_learnable_rule_parameters_follow_the_spec_init() -> None:
+    model = snnspec.load(SPECS / "sma.yaml", seed=3)
+    lr = dict(model.named_parameters())["params.plastic__lr"]
+    assert lr.shape == (128, 64) and lr.requires_grad
+    assert 0.0 <= lr.min().item() and lr.max().item() <= 1e-3 and lr.std().item() > 1e-4
+    other = snnspec.load(SPECS / "sma.yaml", seed=3)
+    torch.testing.assert_close(dict(other.named_parameters())["params.plastic__lr"], lr)  # seeded
