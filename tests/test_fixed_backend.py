@@ -373,3 +373,22 @@ network:
         snnspec.load(p, backend="fixed")
     assert "f.yaml:5:5: neurons.squash.update: 'tanh' of a variable has no fixed-point form" in str(e.value)
     assert snnspec.load(p, backend="fixed", mode="float").META["mode"] == "float"
+
+
+def test_stochastic_rounding_network_is_seeded(tmp_path: Path) -> None:
+    """SMA with stochastic rounding: the same seed gives the same integers, another seed other ones, and
+    the spikes still agree with nearest rounding almost everywhere."""
+    base = (ROOT / "specs" / "sma.yaml").read_text()
+    models = {}
+    for name, extra in (("s0", "rounding: stochastic, seed: 0"), ("s0b", "rounding: stochastic, seed: 0"),
+                        ("s1", "rounding: stochastic, seed: 1"), ("near", "rounding: nearest")):
+        p = tmp_path / f"{name}.yaml"
+        p.write_text(base.replace("name: sma", f"name: sma_{name}") + f"\nquantization: {{{extra}}}\n")
+        models[name] = snnspec.load(p, backend="fixed")
+    gen = np.random.default_rng(0)
+    X = {"obs": gen.normal(size=(20, 2, 48)), "privileged": gen.normal(size=(20, 2, 4))}
+    outs = {k: m.run(X, m.init_state(2))[1] for k, m in models.items()}
+    assert all(np.array_equal(outs["s0"][k], outs["s0b"][k]) for k in outs["s0"])
+    assert not np.array_equal(outs["s0"]["plastic__E_plus"], outs["s1"]["plastic__E_plus"])
+    v0, vn = outs["s0"]["h1__v"], outs["near"]["h1__v"]
+    assert np.abs(v0 - vn).max() * 2.0 ** -16 < 0.5
