@@ -83,10 +83,13 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     runs the sigmoid forward and keeps the gradient through resets, so gradients are exact: for checks);
     ``checkpoint_steps`` (segment length of the checkpointed stepped loop; 0 keeps the whole graph; default:
     checkpoint only windows too large for ``model.checkpoint_budget``); ``compile`` (hand the plasticity kernels
-    to ``torch.compile``: much faster plastic steps after a compile of some seconds)."""
+    to ``torch.compile``: much faster plastic steps after a compile of some seconds); ``batched=False`` (step
+    every task under plain autograd, no time-batched windows: the reference the fast path is tested against)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
     if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode)
-        gen = {"mode": options.pop("mode", "fixed")}
+        from snnspec.backends.fixed.lower import profile_key
+
+        gen = {"mode": options.pop("mode", "fixed"), "profile": profile_key(ir)}  # the profile is in the cache key
         if "constants" in options:
             gen["constants"] = options.pop("constants")
         if options:
@@ -95,7 +98,8 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
         model.ir = ir
         return model
     surrogate = options.pop("surrogate", None)
-    module = load_module(ir, backend, exact=surrogate == "smooth")
+    batched = bool(options.pop("batched", True))
+    module = load_module(ir, backend, exact=surrogate == "smooth", batched=batched)
     import torch
 
     ckpt = options.pop("checkpoint_steps", None)

@@ -168,6 +168,8 @@ def test_stochastic_rounding_is_a_floor_or_a_ceiling_and_reproducible(x: int, k:
     b = rt.sround(xs, k, 3, (seed, tt))
     assert np.array_equal(a, b)
     assert set(np.unique(a).tolist()) <= {x >> k, (x >> k) + 1}
+    c = rt.sround_shared(xs[0], k, 3, (seed, tt))  # a value with no batch axis
+    assert set(np.unique(c).tolist()) <= {x >> k, (x >> k) + 1}
 
 
 def test_stochastic_rounding_is_unbiased() -> None:
@@ -392,3 +394,13 @@ def test_stochastic_rounding_network_is_seeded(tmp_path: Path) -> None:
     assert not np.array_equal(outs["s0"]["plastic__E_plus"], outs["s1"]["plastic__E_plus"])
     v0, vn = outs["s0"]["h1__v"], outs["near"]["h1__v"]
     assert np.abs(v0 - vn).max() * 2.0 ** -16 < 0.5
+
+
+def test_profile_change_regenerates(tmp_path: Path) -> None:
+    p = tmp_path / "o.yaml"
+    text = (SPECS / "fixed_overflow.yaml").read_text()
+    p.write_text(text)
+    a = snnspec.load(p, backend="fixed")
+    p.write_text(text.replace("{bits: 8, frac: 4}", "{bits: 12, frac: 4}"))
+    b = snnspec.load(p, backend="fixed")
+    assert a.META["formats"]["acc.v"]["bits"] == 8 and b.META["formats"]["acc.v"]["bits"] == 12

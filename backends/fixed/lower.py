@@ -243,7 +243,8 @@ class FixedPrinter(Printer):
         frac, mag = v.frac - k, max(v.mag - k + (mode != "floor"), 1)
         if mode == "stochastic":
             self.sites += 1
-            return self.emit(f"rt.sround({v.code}, {k}, {self.site_base + self.sites}, rng)", frac, mag, v.scope)
+            fn = "sround" if v.scope and v.scope[0] else "sround_shared"  # no batch axis: the same draw for every sample
+            return self.emit(f"rt.{fn}({v.code}, {k}, {self.site_base + self.sites}, rng)", frac, mag, v.scope)
         if self.inplace and v.scope:
             if not v.temp:
                 v = self.emit(f"{v.code} + {1 << (k - 1)}" if mode == "nearest" else f"{v.code} >> {k}", frac, mag, v.scope)
@@ -771,18 +772,18 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
                     code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
                 else:
                     code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
-                terms.append(Val(code, sf.frac + w_fmt[e.name].frac, mag))
+                terms.append(Val(code, sf.frac + w_fmt[e.name].frac, mag, (True, True)))
                 fterms.append(code)
                 if e.bias:
                     bf = w_fmt[e.name + ".b"]
-                    terms.append(Val(f'P["{e.name}__b"]', bf.frac, bf.mag))
+                    terms.append(Val(f'P["{e.name}__b"]', bf.frac, bf.mag, (False, True)))
                     fterms.append(f'P["{e.name}__b"]')
             if fixed:
                 cf = cur_fmt[p.name]
                 total = terms[0] if terms else Val("0", cf.frac, 0)
                 for tv in terms[1:]:
                     a, b = pr.align(total, tv)
-                    total = Val(f"{a.code} + {b.code}", a.frac, max(a.mag, b.mag) + 1)
+                    total = Val(f"{a.code} + {b.code}", a.frac, max(a.mag, b.mag) + 1, (True, True))
                 total = pr.rescale(total, cf.frac)
                 body.append(f'I_{p.name} = rt.fit({total.code}, {cf.lo}, {cf.hi}, "{cf.overflow}", "{p.name}.{p.model.input}", ST)')
             else:
@@ -887,8 +888,21 @@ def _tensor(name: str, p: Any, shape: list[int], f: Fmt, fan_in: int = 1) -> dic
     return d
 
 
-def generate(ir: IR, digest: str = "", mode: str = "fixed", constants: str = "exact") -> str:
-    """The generated module's source text (options as :func:`lower`)."""
+def profile_key(ir: IR) -> str:
+    """A hash of the resolved quantisation profile (part of the cache key of generated code)."""
+    import hashlib
+    import json
+
+    data, _, _ = resolve_profile(ir.spec)
+    blob = json.dumps({k: (v.model_dump() if hasattr(v, "model_dump") else
+                           {n: f.model_dump() for n, f in v.items()} if isinstance(v, dict) else v)
+                       for k, v in data.items()}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def generate(ir: IR, digest: str = "", mode: str = "fixed", constants: str = "exact", profile: str | None = None) -> str:
+    """The generated module's source text (options as :func:`lower`; ``profile`` is the cache key of
+    :func:`profile_key`, read by the cache only)."""
     import pprint
 
     from snnspec import __version__
@@ -898,4 +912,4 @@ def generate(ir: IR, digest: str = "", mode: str = "fixed", constants: str = "ex
     return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)
 
 
-__all__ = ["CLASSES", "FixedPrinter", "FloatPrinter", "Fmt", "Profile", "generate", "lower"]
+__all__ = ["CLASSES", "FixedPrinter", "FloatPrinter", "Fmt", "Profile", "generate", "lower", "profile_key"]

@@ -104,6 +104,14 @@ def sround(x: Any, k: int, site: int, rng: tuple[int, np.ndarray]) -> np.ndarray
     return (x + r) >> k
 
 
+def sround_shared(x: Any, k: int, site: int, rng: tuple[int, np.ndarray]) -> np.ndarray:
+    """:func:`sround` of a value with no batch axis (parameters only): t = 0, idx its flat index."""
+    x = np.asarray(x, dtype=np.int64)
+    h = hash32(rng[0], site, np.int64(0), np.arange(x.size, dtype=np.int64).reshape(x.shape))
+    r = h >> (32 - k) if k <= 32 else h << (k - 32)
+    return (x + r) >> k
+
+
 def table(fn: Callable[[float], float], t_max: int, frac: int, bits: int, signed: bool) -> np.ndarray:
     """round(fn(t) * 2**frac) for t = 1..t_max (nearest, half up; saturated to the bits), index 0 = t 1."""
     hi = (1 << (bits - 1)) - 1 if signed else (1 << bits) - 1
