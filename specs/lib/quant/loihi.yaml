@@ -3,8 +3,10 @@ name: loihi
 doc: >
   The default quantisation profile, modelled on Loihi-class hardware (Lava's bit-accurate LIF): 8-bit
   weights with a shared exponent per projection, 24-bit membrane, 16-bit input, 12-bit decay constants,
-  traces of 7 integer + 8 fractional bits. Plastic weights and eligibility traces keep 24 bits: the SMA
-  rule's updates (about 1e-5 per step) would vanish in 8 bits without stochastic rounding.
+  traces of 7 integer + 8 fractional bits. The membrane keeps 16 of its 24 bits fractional (range +-128):
+  with 12, spike agreement with float on SMA drops to about 98 %. Plastic weights and eligibility traces
+  keep 24 bits: the SMA rule's updates (about 1e-5 per step) would vanish in 8 bits without stochastic
+  rounding. See docs/fixed-backend.md.
 
 quantization:
   rounding: nearest          # floor | nearest | stochastic
