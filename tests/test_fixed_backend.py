@@ -404,3 +404,15 @@ def test_profile_change_regenerates(tmp_path: Path) -> None:
     p.write_text(text.replace("{bits: 8, frac: 4}", "{bits: 12, frac: 4}"))
     b = snnspec.load(p, backend="fixed")
     assert a.META["formats"]["acc.v"]["bits"] == 8 and b.META["formats"]["acc.v"]["bits"] == 12
+
+
+def test_blas_products_equal_int64_products(tmp_path: Path) -> None:
+    base = (ROOT / "specs" / "sma.yaml").read_text()
+    p = tmp_path / "noblas.yaml"
+    p.write_text(base.replace("name: sma", "name: sma_noblas") + "\nquantization: {blas: false}\n")
+    a, b = snnspec.load(ROOT / "specs" / "sma.yaml", backend="fixed"), snnspec.load(p, backend="fixed")
+    assert "rt.imatmul" not in open(sys.modules[type(b).__module__].__file__).read()
+    gen = np.random.default_rng(0)
+    X = {"obs": gen.normal(size=(10, 3, 48)), "privileged": gen.normal(size=(10, 3, 4))}
+    sa, sb = a.run(X, a.init_state(3))[1], b.run(X, b.init_state(3))[1]
+    assert all(np.array_equal(sa[k], sb[k]) for k in sa)

@@ -768,7 +768,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
                 W = f'(P["{e.name}__W"] + st["{e.name}__dW"])' if e.plastic else f'P["{e.name}__W"]'
                 sf = out_fmt[e.source]
                 mag = sf.mag + w_fmt[e.name].mag + int_bits(e.pre)
-                if fixed and mag <= 53:  # every partial sum below 2**53: float64 BLAS computes it exactly
+                if fixed and mag <= 53 and prof.data.get("blas", True):  # partial sums below 2**53: BLAS is exact
                     code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
                 else:
                     code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"

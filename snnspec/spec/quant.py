@@ -61,6 +61,8 @@ class Quantization(Model):
     seed: Annotated[int, Field(ge=0, lt=2**31)] | None = None
     t_max: Annotated[int, Field(ge=1, le=1_000_000)] | None = Field(
         None, description="schedules in t are tabulated for t = 1..t_max and held at t_max beyond")
+    blas: bool | None = Field(None, description="integer matrix products through float64 BLAS where provably exact "
+                              "(default true); false: int64 matmul")
     input: Format | None = None
     weight: Format | None = None
     plastic_weight: Format | None = None
