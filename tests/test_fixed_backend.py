@@ -249,6 +249,9 @@ def test_api_step_run_reset() -> None:
         o, st_ = m.step({n: v[k] for n, v in X.items()}, st_)
         assert np.array_equal(o["action"], out["action"][k])
     assert all(np.array_equal(st_[k], s1[k]) for k in s1)
+    only, s2 = m.run(X, m.init_state(3), outputs=("action",))  # the critic is not computed
+    assert list(only) == ["action"] and np.array_equal(only["action"], out["action"])
+    assert all(np.array_equal(s2[k], s1[k]) for k in s1)
     assert all(v.dtype == np.int64 for v in s1.values())
     fresh = m.init_state(3)
     r2 = m.reset_rows(s1, np.array([True, False, True]))

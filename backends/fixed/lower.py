@@ -744,6 +744,9 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
         if fixed and any(e.source == name for e in projs):
             f = out_fmt[name]
             body.append(f'q_{name} = rt.quantise(x_{name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{name}", ST)')
+    import networkx as nx
+
+    essential = {m for m in modules if any(ir.node(d).kind in ("population", "modulator") for d in nx.descendants(g, m))}
     for op in ir.schedule:
         if op["op"] == "module":
             m = modules[op["name"]]
@@ -752,7 +755,8 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
             if m.module == "constant":
                 arg = "x_like"
             body.append(f"# module {m.name} ({m.module}), float on the host")
-            body.append(f'o_{m.name} = self.mods["{m.name}"]({arg})')
+            call = f'self.mods["{m.name}"]({arg})'
+            body.append(f"o_{m.name} = {call}" if m.name in essential else f'o_{m.name} = {call} if "{m.name}" in need else None')
             if fixed and any(e.source == m.name for e in projs):
                 f = out_fmt[m.name]
                 body.append(f'q_{m.name} = rt.quantise(o_{m.name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{m.name}", ST)')

@@ -300,13 +300,21 @@ class Runtime:
         return out
 
     # -- running --------------------------------------------------------------------------------
-    def step(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """One step: ``inputs[name]`` is ``[B, ...]`` float; returns float outputs ``[B, size]`` and the state."""
+    def step(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None
+             ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """One step: ``inputs[name]`` is ``[B, ...]`` float; returns float outputs ``[B, size]`` and the state.
+        ``outputs`` limits what is computed beyond the dynamics (e.g. not the critic)."""
         X = {k: np.asarray(v, dtype=np.float64) for k, v in inputs.items()}
-        missing = set(self.META["inputs"]) - set(X)
-        if missing:
-            raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
-        return self._step(self.P, X, dict(state), self.stats)
+        if len(X) < len(self.META["inputs"]):
+            missing = set(self.META["inputs"]) - set(X)
+            if missing:
+                raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
+        names = self.output_names if outputs is None else list(outputs)
+        unknown = set(names) - set(self.output_names)
+        if unknown:
+            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
+        out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
+        return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 
     def run(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None
             ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -316,7 +324,7 @@ class Runtime:
         st = dict(state)
         outs: dict[str, list[np.ndarray]] = {k: [] for k in need}
         for k in range(T):
-            o, st = self.step({n: v[k] for n, v in inputs.items()}, st)
+            o, st = self.step({n: v[k] for n, v in inputs.items()}, st, need)
             for n in need:
                 outs[n].append(o[n])
         return {n: np.stack(v) for n, v in outs.items()}, st
