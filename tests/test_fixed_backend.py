@@ -106,16 +106,19 @@ def test_default_profile_is_loihi_like() -> None:
 def test_storage_too_narrow_is_a_located_error() -> None:
     with pytest.raises(SpecError) as e:
         snnspec.load(SPECS / "fixed_bad_storage.yaml", backend="fixed")
-    assert str(e.value) == ("tests/specs/fixed_bad_storage.yaml:15:13: quantization.membrane: a 40-bit value does not "
-                            "fit its int32 storage (at most 32 bits)") or str(e.value).endswith(
-        "fixed_bad_storage.yaml:15:13: quantization.membrane: a 40-bit value does not fit its int32 storage (at most 32 bits)")
+    assert str(e.value).endswith("fixed_bad_storage.yaml:15:13: quantization.membrane: a 40-bit value does not fit "
+                                 "its int32 storage (at most 32 bits)")
 
 
 @pytest.mark.parametrize("block, message", [
-    ("quantization: {use: loihii}", "unknown quantisation profile 'loihii' (did you mean 'loihi'?)"),
-    ("quantization: {variables: {h.vv: {bits: 8, frac: 4}}}", "unknown variable 'h.vv' in the quantisation profile (did you mean 'h.v'?)"),
-    ("quantization: {rounding: nearestt}", "quantization.rounding: the string 'nearestt' is not allowed"),
-    ("quantization: {membrane: {bits: 8, fraq: 4}}", "unknown field 'fraq' (did you mean 'frac'?)"),
+    ("quantization: {use: loihii}",
+     "14:21: quantization.use: unknown quantisation profile 'loihii' (did you mean 'loihi'?)"),
+    ("quantization: {variables: {h.vv: {bits: 8, frac: 4}}}",
+     "14:28: quantization.variables.h.vv: unknown variable 'h.vv' in the quantisation profile (did you mean 'h.v'?)"),
+    ("quantization: {rounding: nearestt}",
+     "14:26: quantization.rounding: the string 'nearestt' is not allowed (did you mean 'nearest'?)"),
+    ("quantization: {membrane: {bits: 8, fraq: 4}}",
+     "14:36: quantization.membrane.fraq: unknown field 'fraq' (did you mean 'frac'?)"),
 ])
 def test_bad_profiles_are_located(tmp_path: Path, block: str, message: str) -> None:
     text = (SPECS / "fixed_bad_storage.yaml").read_text().split("quantization:")[0] + block + "\n"
@@ -123,9 +126,7 @@ def test_bad_profiles_are_located(tmp_path: Path, block: str, message: str) -> N
     p.write_text(text)
     with pytest.raises(SpecError) as e:
         snnspec.load(p, backend="fixed")
-    msg = str(e.value)
-    assert message in msg and msg.startswith(str(p) + ":") or msg.startswith("q.yaml") or message in msg
-    assert ":" in msg.split(" ")[0]  # file:line:col
+    assert f"q.yaml:{message}" in str(e.value)
 
 
 # ------------------------------------------------------------------------------------- semantics
@@ -285,7 +286,6 @@ def _agreement(spec: Path, T: int, B: int, seed: int = 1):
     X = {k: (np.floor(v * 2.0 ** frac[k] + 0.5) / 2.0 ** frac[k] if k in frac else v) for k, v in X.items()}
     sa, sb = fx.init_state(B), fl.init_state(B)
     fx.recording, fl.recording = {}, {}
-    same, total, worst = 0, 0, 0.0
     for k in range(T):
         oa, sa = fx.step({n: v[k] for n, v in X.items()}, sa)
         ob, sb = fl.step({n: v[k] for n, v in X.items()}, sb)

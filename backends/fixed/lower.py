@@ -500,7 +500,6 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
         pr.located = located
         pr.prefix = variant
         pr.site_base = site_base
-        var_of = {}
         for a in prog.forward:
             if a.kind == "spike":
                 lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.int64)")
@@ -513,7 +512,6 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
                 lines += pr.flush()
                 lines.append(f"{a.target} = {code}")
                 env[a.target] = Val(a.target, f.frac, f.mag, full)
-                var_of[a.target] = base
             else:  # an intermediate (the spike argument): its natural format
                 v = pr.val(a.expr, 0)
                 lines += pr.flush()
