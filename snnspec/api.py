@@ -84,7 +84,8 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     ``checkpoint_steps`` (segment length of the checkpointed stepped loop; 0 keeps the whole graph; default:
     checkpoint only windows too large for ``model.checkpoint_budget``); ``compile`` (hand the plasticity kernels
     to ``torch.compile``: much faster plastic steps after a compile of some seconds); ``batched=False`` (step
-    every task under plain autograd, no time-batched windows: the reference the fast path is tested against)."""
+    every task under plain autograd, rules included, no generated adjoints: the reference the fast path is
+    tested against)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
     if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode)
         from snnspec.backends.fixed.lower import profile_key

@@ -150,25 +150,23 @@ def test_step_repeated_equals_run() -> None:
         torch.testing.assert_close(st[k], st_run[k])
 
 
-def test_window_gradients_equal_stepwise_autograd() -> None:
-    """The hoisted adjoint of a time-batched window equals autograd through single steps."""
+@pytest.mark.parametrize("spec", ["sma_nonplastic.yaml", "sma.yaml"])
+def test_window_gradients_equal_plain_autograd(spec: str) -> None:
+    """The time-batched windows (generated adjoints) and the rule's generated adjoint equal plain autograd:
+    the same spec compiled with batched=False steps every task under autograd."""
     torch.manual_seed(3)
-    model = snnspec.load(SPECS / "sma_nonplastic.yaml", dtype=torch.float64)
+    fast = snnspec.load(SPECS / spec, dtype=torch.float64)
+    ref = snnspec.load(SPECS / spec, dtype=torch.float64, batched=False)
     T, B = 8, 3
-    X = torch.randn(T, B, 48, dtype=torch.float64) * 3.0
-    out, _ = model.run({"obs": X}, model.init_state(B), outputs=("action",))
-    out["action"].pow(2).sum().backward()
-    g_window = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
-    model.zero_grad()
-    st = model.init_state(B)
-    loss = 0.0
-    for k in range(T):
-        o, st = model.step({"obs": X[k]}, st, outputs=("action",))
-        loss = loss + o["action"].pow(2).sum()
-    loss.backward()
-    assert g_window and all(g.abs().sum() > 0 for g in g_window.values())
-    for n, g in g_window.items():
-        torch.testing.assert_close(g, dict(model.named_parameters())[n].grad)
+    X = {"obs": torch.randn(T, B, 48, dtype=torch.float64), "privileged": torch.randn(T, B, 4, dtype=torch.float64)}
+    grads = []
+    for model in (fast, ref):
+        out, st = model.run(X, model.init_state(B))
+        (out["action"].pow(2).sum() + out["value"].sum() + model.trace_penalty(st)).backward()
+        grads.append({n: p.grad for n, p in model.named_parameters() if p.grad is not None})
+    assert grads[0].keys() == grads[1].keys() and all(g.abs().sum() > 0 for g in grads[0].values())
+    for n in grads[0]:
+        torch.testing.assert_close(grads[0][n], grads[1][n], rtol=1e-9, atol=1e-12, msg=lambda m: f"{n}: {m}")
 
 
 def test_reset_rows_and_detach() -> None:

@@ -69,6 +69,13 @@ class TorchPrinter(Printer):
         if fn in self._FN:
             return f"{self._FN[fn]}({args[0]})"
         helper = {"min": "minimum", "max": "maximum", "clip": "clip", "where": "where"}[fn]
+        from snnspec.expr.nodes import Num
+
+        if fn == "where" and isinstance(nodes[1], Num) and isinstance(nodes[2], Num):
+            # both branches are numbers: take dtype and device from a value the condition reads
+            ref = next(iter(nodes[0].symbols()), None)
+            if ref is not None:
+                return f"rt.where({', '.join(args)}, like={self.sym(ref.name)})"
         return f"rt.{helper}({', '.join(args)})"
 
     def logic(self, op: str, a: str, b: str) -> str:
@@ -332,12 +339,14 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
 
 
 # ------------------------------------------------------------------------------------- partition
-def partition(ir: IR) -> tuple[list[str], list[str], list[str]]:
+def partition(ir: IR, batched: bool = True) -> tuple[list[str], list[str], list[str]]:
     """Split the schedule's tasks into (before, group, after): the group holds every population with a
     plastic or delayed input, every plasticity task, sources of delayed projections, and whatever lies on
-    a path between two of them."""
+    a path between two of them. ``batched=False`` steps everything (the plain-autograd reference)."""
     tg = task_graph(ir)
     order = [(f"{s['op']}:{s.get('name') or s.get('projection')}") for s in ir.schedule if s["op"] != "store_delayed"]
+    if not batched:
+        return [], order, []
     stepped: set[str] = set()
     for e in ir.projections():
         if e.plastic:
@@ -385,8 +394,9 @@ def _param_tensor(name: str, p: ParamDef, shape: list[int], fan_in: int = 1) -> 
     return d
 
 
-def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
-    """The template context of the whole generated module; ``exact`` keeps the gradient through resets."""
+def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
+    """The template context of the whole generated module; ``exact`` keeps the gradient through resets;
+    ``batched=False`` steps every task under autograd (no time-batched windows: a reference)."""
     net = _Net(ir)
     g = ir.graph
     pops = {p.name: p for p in ir.nodes("population")}
@@ -420,7 +430,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
             synapse_state.append(f"{e.name}__dW")
     net.state.append({"name": "t", "shape": [], "init": 0.0})
 
-    before, group, after = partition(ir)
+    before, group, after = partition(ir, batched)
     in_group = {t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")}
     group_set = set(group)
     routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
@@ -595,6 +605,7 @@ def lower(ir: IR, exact: bool = False) -> dict[str, Any]:
         "surrogates": {m: [d.spike.surrogate, d.spike.slope] if d.spike else ["fast_sigmoid", 1.0] for m, d in neurons_used.items()},
     }
     return {
+        "plain": not batched,
         "name": ir.name,
         "neurons": [neuron_context(pops_by_model[key[0]], learnable[key[0]], exact, dict(key[1]), name)
                     for key, name in variants.items()],
@@ -641,12 +652,12 @@ def _essential_modules(ir: IR) -> set[str]:
     return out
 
 
-def generate(ir: IR, digest: str = "", exact: bool = False) -> str:
+def generate(ir: IR, digest: str = "", exact: bool = False, batched: bool = True) -> str:
     """The generated module's source text (``exact``: no detached resets, for gradient checks)."""
     import pprint
 
     from snnspec import __version__
 
-    ctx = lower(ir, exact=exact)
+    ctx = lower(ir, exact=exact, batched=batched)
     meta_text = pprint.pformat(ctx.pop("meta"), indent=1, width=110, sort_dicts=False)
     return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)

@@ -81,7 +81,9 @@ def _t(x: Any, like: Tensor) -> Tensor:
 
 
 def _like(*xs: Any) -> Tensor:
-    return next(x for x in xs if isinstance(x, Tensor))
+    """The tensor whose dtype and device numbers adopt: a floating-point one where there is one."""
+    tensors = [x for x in xs if isinstance(x, Tensor)]
+    return next((x for x in tensors if x.is_floating_point()), tensors[0])
 
 
 def minimum(a: Any, b: Any) -> Tensor:
@@ -95,12 +97,15 @@ def maximum(a: Any, b: Any) -> Tensor:
 
 
 def clip(x: Any, lo: Any, hi: Any) -> Tensor:
-    return minimum(maximum(x, lo), hi)
+    """torch.clamp: on a bound the gradient goes to x (inclusive), like the symbolic derivative."""
+    if not isinstance(x, Tensor):
+        return minimum(maximum(x, lo), hi)
+    return torch.clamp(x, min=lo, max=hi)
 
 
-def where(c: Any, a: Any, b: Any) -> Tensor:
-    ref = _like(c, a, b)
-    cond = _t(c, ref)
+def where(c: Any, a: Any, b: Any, like: Tensor | None = None) -> Tensor:
+    ref = like if like is not None else _like(a, b, c)
+    cond = c if isinstance(c, Tensor) else _t(c, ref)
     cond = cond if cond.dtype == torch.bool else cond != 0
     return torch.where(cond, _t(a, ref), _t(b, ref))
 

@@ -160,11 +160,12 @@ def _d(n: Node, x: str) -> Node:
             return mul(call("sign", args[0]), d[0])
         if f == "sign":
             return ZERO
-        if f == "min":
-            return call("where", Compare(0, "<=", args[0], args[1]), d[0], d[1])
-        if f == "max":
-            return call("where", Compare(0, ">=", args[0], args[1]), d[0], d[1])
-        if f == "clip":
+        if f in ("min", "max"):  # a tie splits the gradient evenly (as torch.minimum / torch.maximum do)
+            first, second = ("<", ">") if f == "min" else (">", "<")
+            tie = mul(Num(0, 0.5), add(d[0], d[1]))
+            return call("where", Compare(0, first, args[0], args[1]), d[0],
+                        call("where", Compare(0, second, args[0], args[1]), d[1], tie))
+        if f == "clip":  # inclusive bounds, as torch.clamp: on a bound the gradient goes to the value
             v, lo, hi = args
             inside = Logic(0, "and", Compare(0, ">=", v, lo), Compare(0, "<=", v, hi))
             return call("where", inside, d[0], call("where", Compare(0, "<", v, lo), d[1], d[2]))
