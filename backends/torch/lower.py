@@ -42,6 +42,12 @@ def write_into(pr: "TorchPrinter", node: Any, out: str) -> str:
     when it can, else a copy."""
     from snnspec.expr.nodes import Binary, Num
 
+    if isinstance(node, Binary) and node.op == "+":  # c * x + y in one kernel, written in place
+        for prod, other in ((node.left, node.right), (node.right, node.left)):
+            if isinstance(prod, Binary) and prod.op == "*" and not isinstance(other, Num):
+                c, x = (prod.left, prod.right) if isinstance(prod.left, Num) else (prod.right, prod.left)
+                if isinstance(c, Num) and not isinstance(x, Num):
+                    return f"torch.add({pr.top(other)}, {pr.top(x)}, alpha={c.value!r}, out={out})"
     if isinstance(node, Binary) and node.op in _OUT_FN:
         a, b = node.left, node.right
         if isinstance(a, Num) and node.op in "+*":
@@ -123,11 +129,31 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
     strict = bool(model.spike.strict) if model.spike else False
     finals = {prog.final[v]: prog.start[v] for v in prog.state}
     saved_set = set(plan.saved) - set(start)
+    # a threshold `arg = x - theta` read only by the spike and its surrogate: the forward compares x with
+    # theta directly (one kernel fewer a step) and the backward forms arg over the whole window at once
+    from snnspec.expr.nodes import Binary, Sym
+
+    arg_def = next((a for a in prog.forward if a.target == "arg"), None)
+    arg_readers = [p for p in plan.partials if "arg" in {x.name for x in p[1].symbols()}]
+    fused = None
+    if (arg_def is not None and isinstance(arg_def.expr, Binary) and arg_def.expr.op == "-"
+            and isinstance(arg_def.expr.left, Sym) and arg_def.expr.left.name not in ("I",)
+            and {x.name for x in arg_def.expr.right.symbols()} <= set(prog.params)
+            and len(arg_readers) <= 1 and all(str(p[1]) == "__surrogate__(arg)" for p in arg_readers)
+            and not any("arg" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind not in ("spike",) and a.target != "arg")):
+        fused = (arg_def.expr.left.name, pr.top(arg_def.expr.right))
+        saved_set.discard("arg")
+        if fused[0] not in start:
+            saved_set.add(fused[0])
     fwin: list[str] = []
     for a in prog.forward:
+        if fused is not None and a.target == "arg":
+            continue
         if a.kind == "spike":
-            fwin.append(f"s = {'torch.gt' if strict else 'torch.ge'}(arg, 0.0, out=OUT[k]) if kind != 'smooth' else "
-                        f"OUT[k].copy_(rt.heaviside(arg, {strict}, kind, slope))")
+            x, theta = fused if fused is not None else ("arg", "0.0")
+            diff_code = f"{x} - {theta}" if fused is not None else "arg"
+            fwin.append(f"s = {'torch.gt' if strict else 'torch.ge'}({x}, {theta}, out=OUT[k]) if kind != 'smooth' else "
+                        f"OUT[k].copy_(rt.heaviside({diff_code}, {strict}, kind, slope))")
             if uses_s_det:
                 fwin.append("s_det = s")
             continue
@@ -158,11 +184,14 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
 
     partials = [{"name": n, "code": pr(rename(e, wmap)) if w else pr(e)} for n, e, w in plan.partials]
     # arg_W is read by the surrogate only: turn it into σ'(arg) in place (no new window-sized buffer)
-    readers = [p for p in plan.partials if "arg" in {x.name for x in p[1].symbols()}]
-    if len(readers) == 1 and str(readers[0][1]) == "__surrogate__(arg)":
-        for d in partials:
-            if d["name"] == readers[0][0]:
-                d["code"] = "rt.surrogate_grad_inplace(ctx, arg_W, kind, slope)"
+    if len(arg_readers) == 1 and str(arg_readers[0][1]) == "__surrogate__(arg)":
+        for i, d in enumerate(partials):
+            if d["name"] == arg_readers[0][0]:
+                if fused is not None:  # arg was never stored: form it over the window, then convert it
+                    x_w = f"{fused[0]}_W"
+                    d["code"] = f"rt.surrogate_grad_(torch.sub({x_w}, {fused[1]}), kind, slope)"
+                else:
+                    d["code"] = "rt.surrogate_grad_inplace(ctx, arg_W, kind, slope)"
     chain = _chain_lines(plan, start, {n: e for n, e, _ in plan.partials})
     in_chain = {x for x, _, _ in plan.chain}
     params = prog.params
@@ -174,7 +203,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
             continue
         parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
         param_grads.append((mangle(p), " + ".join(parts)))
-    saved = [n for n in plan.saved if n not in start and win(n) != "OUT"]
+    saved = sorted(n for n in saved_set if win(n) != "OUT")
     uses_t = any("t" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind != "spike")
     return {
         "name": variant or model.name,

@@ -35,6 +35,13 @@ def surrogate_grad(x: Tensor, kind: str, slope: float) -> Tensor:
     raise ValueError(f"unknown surrogate {kind!r}")
 
 
+def surrogate_grad_(buf: Tensor, kind: str, slope: float) -> Tensor:
+    """σ'(buf) written into the fresh buffer ``buf``."""
+    if kind in ("fast_sigmoid", "superspike"):
+        return buf.abs_().mul_(slope).add_(1.0).reciprocal_().square_()
+    return buf.copy_(surrogate_grad(buf, kind, slope))
+
+
 def surrogate_grad_inplace(ctx: Any, buf: Tensor, kind: str, slope: float) -> Tensor:
     """σ'(buf) computed into ``buf`` itself, once per autograd node (a repeated backward reuses it)."""
     if getattr(ctx, "_surrogate_done", False):
