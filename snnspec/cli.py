@@ -54,7 +54,7 @@ def _guard(fn):
     return run
 
 
-SpecArg = Annotated[Path, typer.Argument(help="the spec file (YAML)", show_default=False)]
+SpecArg = Annotated[Path, typer.Argument(help="the spec file (YAML)", show_default=False, metavar="SPEC")]
 
 
 @app.command()
@@ -90,9 +90,9 @@ def validate(
 @app.command("compile")
 def compile_(
     spec: SpecArg,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: build/<spec name>)")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="output folder (default: build/<spec name>)")] = None,
     png: Annotated[bool, typer.Option("--png/--no-png", help="draw the graph to graph.png")] = True,
-    backend: Annotated[list[str], typer.Option("--backend", "-b", help="generate code for this backend (repeatable): torch, fixed (also writes the quantisation report)")] = ["torch"],
+    backend: Annotated[list[str], typer.Option("--backend", "-b", metavar="NAME", help="generate code for this backend (repeatable): torch, fixed (also writes the quantisation report)")] = ["torch"],
 ) -> None:
     """Compile a network spec: write the IR (ir.json, graph.dot, graph.png), summary.txt and, per backend,
     the generated code (torch/<name>.py) to the folder."""
@@ -147,6 +147,22 @@ def schema(
             typer.echo(f"wrote {out}")
 
     body()
+
+
+def _version(value: bool) -> None:
+    if value:
+        from snnspec import __version__
+
+        typer.echo(f"snnspec {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="print the version and exit")] = False,
+) -> None:
+    """A declarative compiler for spiking neural networks with on-line plasticity: YAML specs in, a graph IR
+    and generated backend code out. Every invalid spec ends with exit code 2 and one located message."""
 
 
 def main() -> None:
