@@ -461,7 +461,6 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
 
     before, group, after = partition(ir, batched)
     in_group = {t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")}
-    group_set = set(group)
     routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
     essential = _essential_modules(ir)
 
