@@ -270,3 +270,14 @@ def test_learnable_rule_parameters_follow_the_spec_init() -> None:
     assert 0.0 <= lr.min().item() and lr.max().item() <= 1e-3 and lr.std().item() > 1e-4
     other = snnspec.load(SPECS / "sma.yaml", seed=3)
     torch.testing.assert_close(dict(other.named_parameters())["params.plastic__lr"], lr)  # seeded
+
+
+def test_hidden_populations_can_be_probed() -> None:
+    model = snnspec.load(SPECS / "sma.yaml")
+    X = {"obs": torch.randn(6, 3, 48), "privileged": torch.randn(6, 3, 4)}
+    out, _ = model.run(X, model.init_state(3), outputs=("action", "h1", "h3"))
+    assert set(out) == {"action", "h1", "h3"}
+    assert out["h1"].shape == (6, 3, 512) and out["h3"].shape == (6, 3, 64)
+    assert set(out["h3"].unique().tolist()) <= {0.0, 1.0} and out["h1"].mean() > 0.01
+    with pytest.raises(KeyError, match="unknown outputs"):
+        model.run(X, model.init_state(3), outputs=("nope",))

@@ -605,11 +605,13 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         net.carry = list(dict.fromkeys(net.carry))
         # per-step values needed after the group
         later = {s for task in after for s in _task_sources(ir, task)} | {o["node"] for o in g.graph["outputs"].values()}
-        net.group_outs = [n for n in in_group if n in later]
+        # every population's per-step output leaves the group (outputs, later tasks, or probes of hidden spikes)
+        net.group_outs = [n for n in in_group if n in later or ir.node(n).kind == "population"]
     for task in after:
         batched_task(task, net.lines_after)
 
     outputs = {name: window_of(o["node"]) for name, o in g.graph["outputs"].items()}
+    probes = {p.name: window_of(p.name) for p in pops.values()}  # run(outputs=("h1",)): a population's output
     neurons_used = {p.model.name: p.model for p in pops.values()}
     pops_by_model = neurons_used
     learnable = {m: {k for k, pd in next(p for p in pops.values() if p.model.name == m).params.items() if pd.learnable}
@@ -628,6 +630,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         "inputs": {i.name: {"size": i.size, "history": i.history} for i in ir.nodes("input")},
         "needed_inputs": needed_inputs,
         "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
+        "probes": sorted(p.name for p in pops.values()),
         "synapse_state": synapse_state,
         "synapse_elements": sum(e.pre * e.post for e in projs if e.rule is not None),
         "surrogates": {m: [d.spike.surrogate, d.spike.slope] if d.spike else ["fast_sigmoid", 1.0] for m, d in neurons_used.items()},
@@ -649,6 +652,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         "group_out_locals": [("y_" if ir.node(n).kind == "population" else "o_") + n for n in net.group_outs],
         "group_out_windows": [window_of(n) for n in net.group_outs],
         "outputs": outputs,
+        "probes": probes,
         "schedule": [f"{s['op']} {s.get('name') or s.get('projection') or ''}".strip() for s in ir.schedule],
         "partition": {"before": before, "group": group, "after": after},
         "files": ir.spec.files,

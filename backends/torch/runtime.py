@@ -350,16 +350,18 @@ class Runtime(nn.Module):
     # -- running --------------------------------------------------------------------------------
     def run(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
             ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
-        """Run a window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state."""
+        """Run a window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state.
+        ``outputs`` may also name populations (their spikes, or a non-spiking model's output): probes."""
         need = set(self.output_names if outputs is None else outputs)
-        unknown = need - set(self.output_names)
+        probes = set(self.META.get("probes", ()))
+        unknown = need - set(self.output_names) - probes
         if unknown:
-            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
+            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names} and the populations {sorted(probes)}")
         if not inputs:
             raise ValueError(f"no inputs given; this network reads {list(self.META['inputs'])}")
         T = next(iter(inputs.values())).shape[0]
         inputs = _Inputs(inputs, self.META["inputs"])
-        nodes = {self.META["outputs"][n] for n in need}
+        nodes = {self.META["outputs"].get(n, n) for n in need}
         out, st = self._run(self.tensors(), inputs, dict(state), T, nodes)
         return {k: v for k, v in out.items() if k in need}, st
 
