@@ -281,3 +281,16 @@ def test_hidden_populations_can_be_probed() -> None:
     assert set(out["h3"].unique().tolist()) <= {0.0, 1.0} and out["h1"].mean() > 0.01
     with pytest.raises(KeyError, match="unknown outputs"):
         model.run(X, model.init_state(3), outputs=("nope",))
+
+
+def test_a_network_without_learnable_parameters(tmp_path: Path) -> None:
+    spec = tmp_path / "fixed_weights.yaml"
+    spec.write_text("snnspec: 1\nname: fixed_weights\ninclude: [lib/neurons]\nnetwork:\n  inputs:\n    x: {size: 3}\n"
+                    "  populations:\n    p: {model: lif, size: 4}\n  projections:\n    - {from: x, to: p, learnable: false}\n"
+                    "  outputs:\n    s: p\n")
+    model = snnspec.load(spec)
+    assert not list(model.parameters())
+    out, _ = model.run({"x": torch.randn(5, 2, 3) * 3}, model.init_state(2))
+    assert out["s"].shape == (5, 2, 4)
+    model.to(torch.float64)
+    assert model.init_state(1)["p__v"].dtype == torch.float64

@@ -285,6 +285,7 @@ class Runtime(nn.Module):
                 self.mods[name] = Constant(m, gen)
         self.to(device=device, dtype=dtype)
         self._dtype = dtype
+        self._device = torch.device(device)
 
     def compile_kernels(self) -> None:
         """Hand the plasticity kernels of this generated module to ``torch.compile`` (fused loops: far fewer
@@ -308,7 +309,18 @@ class Runtime(nn.Module):
 
     @property
     def device(self) -> torch.device:
-        return next(iter(self.buffers()), next(iter(self.parameters()))).device
+        return self._device
+
+    def _apply(self, fn, recurse=True):  # keep the recorded device in step with .to()/.cuda()
+        out = super()._apply(fn, recurse)
+        first = next(iter(self.buffers()), None) if hasattr(self, "_dtype") else None
+        if first is None and hasattr(self, "_dtype"):
+            first = next(iter(self.parameters()), None)
+        if first is not None:
+            self._device = first.device
+            if first.is_floating_point():
+                self._dtype = first.dtype
+        return out
 
     @property
     def input_sizes(self) -> dict[str, int]:
