@@ -66,9 +66,13 @@ def load_module(ir: IR, backend: str = "torch", **options: Any) -> Any:
     """Generate (or reuse from the cache) and import the module of ``ir``."""
     source, d = generate_code(ir, backend, **options)
     folder = cache_dir() / backend
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:  # a read-only home: fall back to the temporary folder
+        folder = Path(tempfile.gettempdir()) / "snnspec-cache" / backend
+        folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{ir.name}_{d}.py"
     if not path.exists() or path.read_text() != source:
-        folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".gen-", suffix=".py")
         with os.fdopen(fd, "w") as f:
             f.write(source)
