@@ -40,7 +40,9 @@ def digest(ir: IR, backend: str, options: dict[str, Any] | None = None) -> str:
 
     mod = _backend(backend)
     h = hashlib.sha256()
-    for p in sorted(Path(mod.TEMPLATES).glob("*.j2")) + [Path(mod.__file__)]:
+    here = Path(__file__).parent  # the shared lowering (SSA, derivatives) shapes generated code too
+    shared = [here / "codegen.py", *sorted((here / "expr").glob("*.py"))]
+    for p in sorted(Path(mod.TEMPLATES).glob("*.j2")) + [Path(mod.__file__)] + shared:
         h.update(p.read_bytes())
     data = to_json_dict(ir)
     data["graph"].pop("files", None)
