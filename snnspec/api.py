@@ -93,12 +93,16 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     every task under plain autograd, rules included, no generated adjoints: the reference the fast path is
     tested against)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
-    if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode)
+    if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode),
+        # array ("numpy", or "torch": the same integer program on int64 torch tensors, the Torch integer emulation)
         from snnspec.backends.fixed.lower import profile_key
 
         gen = {"mode": options.pop("mode", "fixed"), "profile": profile_key(ir)}  # the profile is in the cache key
         if "constants" in options:
             gen["constants"] = options.pop("constants")
+        array = options.pop("array", "numpy")
+        if array != "numpy":  # only named when not the default: the NumPy target's cache key is unchanged
+            gen["array"] = array
         if options:
             raise TypeError(f"unknown options {sorted(options)}")
         model = load_module(ir, backend, **gen).Network(seed=seed)

@@ -100,6 +100,7 @@ class Profile:
         self.const_bits: int = self.data["constant"].bits
         self.used: dict[str, Fmt] = {}
         self.float_constants = "exact"
+        self.array = "numpy"  # the target of the generated module: numpy, or torch (int64 tensors, same integers)
 
     def fmt(self, key: str, cls: str, bound: float | None = None, register: bool = True) -> Fmt:
         f = self.data["variables"].get(key) or self.data[cls]
@@ -169,6 +170,15 @@ class FixedPrinter(Printer):
         self.tables = tables
         self.sites = 0
         self.stmts: list[str] = []
+        self.ns = "xp" if getattr(profile, "array", "numpy") == "torch" else "np"
+
+    # -- the array target: ``numpy`` (``np.`` calls) or ``torch`` (``xp.``: the numpy-like namespace of
+    # runtime_torch over int64 tensors); the integer program is the same, only these spellings differ
+    ns = "np"  # set from the profile's ``array`` in __init__
+
+    def ints(self, code: str) -> str:
+        """A boolean array as int64 0/1."""
+        return f"({code}).long()" if self.ns == "xp" else f"({code}).astype(np.int64)"
 
     def flush(self) -> list[str]:
         out, self.stmts = self.stmts, []
@@ -222,7 +232,7 @@ class FixedPrinter(Printer):
             if a.temp and a.scope == scope:
                 return self.update(a, f"{a.code} {op}= {b.code}", frac, mag)
             if b.temp and b.scope == scope:
-                stmt = f"{b.code} {op}= {a.code}" if op in "+*" else f"np.subtract({a.code}, {b.code}, out={b.code})"
+                stmt = f"{b.code} {op}= {a.code}" if op in "+*" else f"{self.ns}.subtract({a.code}, {b.code}, out={b.code})"
                 return self.update(b, stmt, frac, mag)
         return self.emit(f"{a.code} {op} {b.code}", frac, mag, scope)
 
@@ -288,9 +298,9 @@ class FixedPrinter(Printer):
             v = self.val(n.operand, hint)
             if n.op == "-":
                 if self.inplace and v.temp:
-                    return self.update(v, f"np.negative({v.code}, out={v.code})", v.frac, v.mag)
+                    return self.update(v, f"{self.ns}.negative({v.code}, out={v.code})", v.frac, v.mag)
                 return self.emit(f"-{v.code}", v.frac, v.mag, v.scope)
-            return self.emit(f"({v.code} == 0).astype(np.int64)", 0, 1, v.scope)
+            return self.emit(self.ints(f"{v.code} == 0"), 0, 1, v.scope)
         if isinstance(n, Binary):
             if n.op in "+-":
                 return self.sum(n.op, n.left, n.right, hint)
@@ -306,11 +316,11 @@ class FixedPrinter(Printer):
             raise self.fail(f"'{n.op}' needs a constant right operand in fixed point (or an expression in t alone)")
         if isinstance(n, Compare):
             a, b = self.pair(n.left, n.right, hint)
-            return self.emit(f"({a.code} {n.op} {b.code}).astype(np.int64)", 0, 1, _join(a.scope, b.scope))
+            return self.emit(self.ints(f"{a.code} {n.op} {b.code}"), 0, 1, _join(a.scope, b.scope))
         if isinstance(n, Logic):
             a, b = self.val(n.left, hint), self.val(n.right, hint)
             op = "&" if n.op == "and" else "|"
-            return self.emit(f"(({a.code} != 0) {op} ({b.code} != 0)).astype(np.int64)", 0, 1, _join(a.scope, b.scope))
+            return self.emit(self.ints(f"({a.code} != 0) {op} ({b.code} != 0)"), 0, 1, _join(a.scope, b.scope))
         if isinstance(n, Call):
             return self.call_val(n, hint)
         raise TypeError(n)  # pragma: no cover
@@ -353,24 +363,24 @@ class FixedPrinter(Printer):
         fn = n.fn
         if fn == "abs":
             v = self.val(n.args[0], hint)
-            return self.emit(f"np.abs({v.code})", v.frac, v.mag, v.scope)
+            return self.emit(f"{self.ns}.abs({v.code})", v.frac, v.mag, v.scope)
         if fn == "sign":
             v = self.val(n.args[0], hint)
-            return self.emit(f"np.sign({v.code})", 0, 1, v.scope)
+            return self.emit(f"{self.ns}.sign({v.code})", 0, 1, v.scope)
         if fn in ("min", "max"):
             a, b = self.pair(n.args[0], n.args[1], hint)
-            return self.emit(f"np.{'minimum' if fn == 'min' else 'maximum'}({a.code}, {b.code})", a.frac, max(a.mag, b.mag),
+            return self.emit(f"{self.ns}.{'minimum' if fn == 'min' else 'maximum'}({a.code}, {b.code})", a.frac, max(a.mag, b.mag),
                              _join(a.scope, b.scope))
         if fn == "clip":
             x = self.val(n.args[0], hint)
             lo, hi = (self.at(a.value, x.frac) if isinstance(a, Num) else self.rescale(self.val(a, hint), x.frac)
                       for a in n.args[1:])
-            return self.emit(f"np.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag),
+            return self.emit(f"{self.ns}.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag),
                              _join(x.scope, _join(lo.scope, hi.scope)))
         if fn == "where":
             c = self.val(n.args[0], hint)
             a, b = self.pair(n.args[1], n.args[2], hint)
-            return self.emit(f"np.where({c.code} != 0, {a.code}, {b.code})", a.frac, max(a.mag, b.mag),
+            return self.emit(f"{self.ns}.where({c.code} != 0, {a.code}, {b.code})", a.frac, max(a.mag, b.mag),
                              _join(c.scope, _join(a.scope, b.scope)))
         raise self.fail(f"'{fn}' of a variable has no fixed-point form (only expressions in t alone are tabulated)")
 
@@ -502,7 +512,7 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
         pr.site_base = site_base
         for a in prog.forward:
             if a.kind == "spike":
-                lines.append(f"s = (arg {'>' if model.spike.strict else '>='} 0).astype(np.int64)")
+                lines.append("s = " + pr.ints(f"arg {'>' if model.spike.strict else '>='} 0"))
                 env["s"] = env["s_det"] = Val("s", 0, 1, full)  # no gradients here: the detached spike is the spike
                 continue
             base = a.target.split("__")[0]
@@ -603,14 +613,20 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
 
 
 # ------------------------------------------------------------------------------------------ network
-def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, Any]:
+def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "numpy") -> dict[str, Any]:
     """The template context of the generated module (``mode``: ``fixed`` or ``float``; in float mode
     ``constants="quantised"`` multiplies by the constants the fixed-point code uses)."""
     if mode not in ("fixed", "float"):
         raise ValueError(f"unknown mode {mode!r}")
+    if array not in ("numpy", "torch"):
+        raise ValueError(f"unknown array target {array!r}; available: numpy, torch")
+    if array == "torch" and mode != "fixed":
+        raise ValueError("the torch array target emulates the fixed-point program only (mode='fixed')")
     fixed = mode == "fixed"
     prof = Profile(ir)
     prof.float_constants = constants
+    prof.array = array
+    xp = "xp" if array == "torch" else "np"
     g = ir.graph
     pops = {p.name: p for p in ir.nodes("population")}
     projs = ir.projections()
@@ -749,7 +765,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
         if op["op"] == "module":
             m = modules[op["name"]]
             srcs = [_float_of(s, ir, out_fmt, fixed) for s in m.sources]
-            arg = srcs[0] if len(srcs) == 1 else f"np.concatenate([{', '.join(srcs)}], -1)"
+            arg = srcs[0] if len(srcs) == 1 else f"{xp}.concatenate([{', '.join(srcs)}], -1)"
             if m.module == "constant":
                 arg = "x_like"
             body.append(f"# module {m.name} ({m.module}), float on the host")
@@ -773,7 +789,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
                 if fixed and mag <= 53 and prof.data.get("blas", True):  # partial sums below 2**53: BLAS is exact
                     code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
                 else:
-                    code = f"np.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
+                    code = f"{xp}.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
                 terms.append(Val(code, sf.frac + w_fmt[e.name].frac, mag, (True, True)))
                 fterms.append(code)
                 if e.bias:
@@ -862,6 +878,8 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact") -> dict[str, An
         "schedule": [f"{s['op']} {s.get('name') or s.get('projection') or ''}".strip() for s in ir.schedule],
         "files": ir.spec.files,
         "profile": {"rounding": prof.rounding, "seed": prof.seed, "t_max": prof.t_max},
+        "array": array,
+        "xp": xp,
     }
 
 
@@ -902,14 +920,15 @@ def profile_key(ir: IR) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def generate(ir: IR, digest: str = "", mode: str = "fixed", constants: str = "exact", profile: str | None = None) -> str:
+def generate(ir: IR, digest: str = "", mode: str = "fixed", constants: str = "exact", profile: str | None = None,
+             array: str = "numpy") -> str:
     """The generated module's source text (options as :func:`lower`; ``profile`` is the cache key of
     :func:`profile_key`, read by the cache only)."""
     import pprint
 
     from snnspec import __version__
 
-    ctx = lower(ir, mode=mode, constants=constants)
+    ctx = lower(ir, mode=mode, constants=constants, array=array)
     meta_text = pprint.pformat(ctx.pop("meta"), indent=1, width=110, sort_dicts=False)
     return render(TEMPLATES, "network.py.j2", meta_text=meta_text, version=__version__, digest=digest, **ctx)
 
