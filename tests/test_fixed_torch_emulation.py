@@ -88,6 +88,16 @@ def test_stochastic_rounding_is_bit_exact(tmp_path: Path) -> None:
 
 
 @pytest.mark.equivalence
+def test_int64_products_are_bit_exact(tmp_path: Path) -> None:
+    """``blas: false``: every integer product an int64 matmul (``xp.matmul`` / ``@`` on int64 tensors)."""
+    p = tmp_path / "sma_noblas.yaml"
+    p.write_text((ROOT / "specs" / "sma.yaml").read_text().replace("name: sma", "name: sma_noblas_torch")
+                 + "\nquantization: {blas: false}\n")
+    a, _, _ = _lockstep(p, T=50, B=2)
+    assert "rt.imatmul" not in open(sys.modules[type(a).__module__].__file__).read()
+
+
+@pytest.mark.equivalence
 @pytest.mark.parametrize("policy", ["saturate", "wrap", "error"])
 def test_overflow_policies_are_bit_exact(tmp_path: Path, policy: str) -> None:
     p = tmp_path / f"o_{policy}.yaml"
