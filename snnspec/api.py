@@ -94,7 +94,8 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     tested against)."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
     if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode),
-        # array ("numpy", or "torch": the same integer program on int64 torch tensors, the Torch integer emulation)
+        # array ("numpy", or "torch": the same integer program on int64 torch tensors, the Torch integer emulation;
+        # or "qat": the same program on float64 tensors with straight-through rounding, an nn.Module for QAT)
         from snnspec.backends.fixed.lower import profile_key
 
         gen = {"mode": options.pop("mode", "fixed"), "profile": profile_key(ir)}  # the profile is in the cache key

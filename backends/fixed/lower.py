@@ -33,6 +33,7 @@ TEMPLATES = Path(__file__).parent / "templates"
 RESERVED = {"np", "rt", "math", "self", "P", "X", "st", "ST", "T", "k", "t", "tc", "rng", "tag", "I", "s", "arg",
             "TAB", "mode"}
 MAX_MAG = 62  # an int64 intermediate keeps |x| < 2**62
+QAT_MAG = 53  # the QAT target computes in float64, exact for integers below 2**53
 RULE_SCOPE_SHAPE = {"projection": lambda e: [1, 1], "pre": lambda e: [e.pre, 1], "post": lambda e: [1, e.post],
                     "synapse": lambda e: [e.pre, e.post]}
 
@@ -131,6 +132,11 @@ class Val:
     mag: int
     scope: tuple = ()  # which axes it varies along: (batch, neuron) or (batch, pre, post); () for a number
     temp: bool = False  # code names a fresh int64 array this expression owns (it may be updated in place)
+    # the QAT target only (float64 holding integers, exact below 2**53): ``lsh`` = (code, j) when this value is
+    # code << j; ``hi`` = (sign, code, j, rest) when it is sign * (code << j) + rest, so that a later right shift
+    # by k <= j is computed exactly as sign * (code << (j - k)) + (rest >> k) without forming the wide sum
+    lsh: tuple | None = None
+    hi: tuple | None = None
 
     @property
     def literal(self) -> int | None:
@@ -170,7 +176,8 @@ class FixedPrinter(Printer):
         self.tables = tables
         self.sites = 0
         self.stmts: list[str] = []
-        self.ns = "xp" if getattr(profile, "array", "numpy") == "torch" else "np"
+        self.ns = "xp" if getattr(profile, "array", "numpy") in ("torch", "qat") else "np"
+        self.qat = getattr(profile, "array", "numpy") == "qat"
 
     # -- the array target: ``numpy`` (``np.`` calls) or ``torch`` (``xp.``: the numpy-like namespace of
     # runtime_torch over int64 tensors); the integer program is the same, only these spellings differ
@@ -178,6 +185,8 @@ class FixedPrinter(Printer):
 
     def ints(self, code: str) -> str:
         """A boolean array as int64 0/1."""
+        if self.qat:
+            return f"({code}).double()"
         return f"({code}).long()" if self.ns == "xp" else f"({code}).astype(np.int64)"
 
     def flush(self) -> list[str]:
@@ -246,11 +255,20 @@ class FixedPrinter(Printer):
                 return Val(str(lit << -k), v.frac - k, v.mag - k)
             if self.inplace and v.temp:
                 return self.update(v, f"{v.code} <<= {-k}", v.frac - k, v.mag - k)
+            if self.qat:  # float64 holding integers: an exact multiplication (checked below 2**53 by val)
+                out = self.emit(f"{v.code} * {1 << -k}", v.frac - k, v.mag - k, v.scope)
+                out.lsh = (v.code, -k)
+                return out
             return self.emit(f"{v.code} << {-k}", v.frac - k, v.mag - k, v.scope)
         if v.mag == 0:
             return Val("0", v.frac - k, 0)
         mode = self.p.rounding
         frac, mag = v.frac - k, max(v.mag - k + (mode != "floor"), 1)
+        if self.qat and v.hi is not None and v.hi[2] >= k:  # floor((c·2^j + r + h) / 2^k) = c·2^(j-k) + floor((r + h) / 2^k)
+            sign, base, j, rest = v.hi
+            low = self.shift(Val(rest, v.frac, v.mag, v.scope), k)
+            high = base if j == k else f"{base} * {1 << (j - k)}"
+            return Val(f"({low.code} {'+' if sign > 0 else '-'} {high})", frac, mag, v.scope)
         if mode == "stochastic":
             self.sites += 1
             fn = "sround" if v.scope and v.scope[0] else "sround_shared"  # no batch axis: the same draw for every sample
@@ -263,6 +281,9 @@ class FixedPrinter(Printer):
             elif mode == "nearest":
                 self.stmts.append(f"{v.code} += {1 << (k - 1)}")
             return self.update(v, f"{v.code} >>= {k}", frac, mag)
+        if self.qat:  # floor(x / 2**k) forward, straight-through backward (runtime_qat.shr)
+            code = f"rt.shr({v.code}, {k})" if mode == "floor" else f"rt.shr({v.code} + {1 << (k - 1)}, {k})"
+            return Val(code, frac, mag, v.scope)
         code = f"({v.code} >> {k})" if mode == "floor" else f"(({v.code} + {1 << (k - 1)}) >> {k})"
         return Val(code, frac, mag, v.scope)
 
@@ -284,6 +305,15 @@ class FixedPrinter(Printer):
 
     # -- typed evaluation -------------------------------------------------------------------
     def val(self, n: Node, hint: int) -> Val:
+        v = self._val(n, hint)
+        if self.qat and v.mag > QAT_MAG:  # the static bound passes float64's exact integers: checked at run time
+            if v.literal is not None:
+                raise self.fail(f"a constant needs {v.mag} bits; the QAT target (float64 holding integers) is exact "
+                                f"below 2**{QAT_MAG}")
+            return Val(f"rt.exact({v.code})", v.frac, v.mag, v.scope, hi=v.hi)
+        return v
+
+    def _val(self, n: Node, hint: int) -> Val:
         if isinstance(n, Num):
             return self.at(n.value, hint)
         if isinstance(n, Sym):
@@ -340,7 +370,13 @@ class FixedPrinter(Printer):
         excess = max(a.mag, b.mag) + 1 - MAX_MAG
         if excess > 0:  # both one step coarser, so that the sum fits
             a, b = self.shift(a, excess + 1), self.shift(b, excess + 1)
-        return self.op(op, a, b, a.frac, max(a.mag, b.mag) + 1)
+        out = self.op(op, a, b, a.frac, max(a.mag, b.mag) + 1)
+        if self.qat and out.mag > QAT_MAG and excess <= 0:  # remember the exact left shift (see Val.hi)
+            if a.lsh is not None:
+                out.hi = (1, a.lsh[0], a.lsh[1], b.code if op == "+" else f"(-{b.code})")
+            elif b.lsh is not None:
+                out.hi = (1 if op == "+" else -1, b.lsh[0], b.lsh[1], a.code)
+        return out
 
     def product(self, x: Node, y: Node, hint: int) -> Val:
         """An exact int64 product (fractional counts add); when the magnitude bound would pass 2**62, the
@@ -506,13 +542,17 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
         for p in prog.params:
             env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag, (False, pop.params[p].scope == "neuron"))
         pr = FixedPrinter(env, prof, f"neuron model {model.name}", tables)
-        pr.inplace, pr.t_scope = True, (True, False)
+        pr.inplace, pr.t_scope = prof.array != "qat", (True, False)  # QAT: expressions (autograd, no in-place)
         pr.located = located
         pr.prefix = variant
         pr.site_base = site_base
         for a in prog.forward:
             if a.kind == "spike":
-                lines.append("s = " + pr.ints(f"arg {'>' if model.spike.strict else '>='} 0"))
+                if pr.qat:  # the step forward, the spec's surrogate (in real units of arg) backward
+                    sg = model.spike
+                    lines.append(f"s = rt.spike(arg, {env['arg'].frac}, {bool(sg.strict)}, {sg.surrogate!r}, {float(sg.slope)!r})")
+                else:
+                    lines.append("s = " + pr.ints(f"arg {'>' if model.spike.strict else '>='} 0"))
                 env["s"] = env["s_det"] = Val("s", 0, 1, full)  # no gradients here: the detached spike is the spike
                 continue
             base = a.target.split("__")[0]
@@ -574,7 +614,7 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
             if p not in consts:
                 env[p] = Val(mangle(p), pfmts[p].frac, pfmts[p].mag, (False, *sc[e.rule_params[p].scope]))
         pr = FixedPrinter(env, prof, f"rule {rule.name}", tables)
-        pr.inplace, pr.t_scope = True, (True, False, False)
+        pr.inplace, pr.t_scope = prof.array != "qat", (True, False, False)
         pr.located = located
         pr.site_base = site_base
         pr.prefix = variant
@@ -618,15 +658,15 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
     ``constants="quantised"`` multiplies by the constants the fixed-point code uses)."""
     if mode not in ("fixed", "float"):
         raise ValueError(f"unknown mode {mode!r}")
-    if array not in ("numpy", "torch"):
-        raise ValueError(f"unknown array target {array!r}; available: numpy, torch")
-    if array == "torch" and mode != "fixed":
+    if array not in ("numpy", "torch", "qat"):
+        raise ValueError(f"unknown array target {array!r}; available: numpy, torch, qat")
+    if array in ("torch", "qat") and mode != "fixed":
         raise ValueError("the torch array target emulates the fixed-point program only (mode='fixed')")
     fixed = mode == "fixed"
     prof = Profile(ir)
     prof.float_constants = constants
     prof.array = array
-    xp = "xp" if array == "torch" else "np"
+    xp = "xp" if array in ("torch", "qat") else "np"
     g = ir.graph
     pops = {p.name: p for p in ir.nodes("population")}
     projs = ir.projections()
@@ -786,7 +826,10 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
                 W = f'(P["{e.name}__W"] + st["{e.name}__dW"])' if e.plastic else f'P["{e.name}__W"]'
                 sf = out_fmt[e.source]
                 mag = sf.mag + w_fmt[e.name].mag + int_bits(e.pre)
-                if fixed and mag <= 53 and prof.data.get("blas", True):  # partial sums below 2**53: BLAS is exact
+                if array == "qat" and mag > QAT_MAG:
+                    raise prof.src.error(prof.where, f"projection {e.name}: partial sums need {mag} bits; the QAT "
+                                         f"target (float64 holding integers) is exact below 2**{QAT_MAG}", key=True)
+                if fixed and mag <= 53 and (prof.data.get("blas", True) or array == "qat"):  # partial sums below 2**53: BLAS is exact
                     code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
                 else:
                     code = f"{xp}.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
