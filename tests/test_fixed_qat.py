@@ -72,11 +72,19 @@ def test_reward_stdp_forward_is_bit_exact() -> None:
     assert "274877906944" not in src  # the 2**38 alignment is never formed
 
 
-def test_wide_intermediates_are_checked_at_run_time() -> None:
-    """triplet_stdp clips W aligned by 2**32 (a sum whose static bound passes 2**53): it is wrapped in the
-    run-time check, which raises (test_options_and_bounds) instead of letting the float64 forward round."""
-    q = snnspec.load(ROOT / "examples" / "triplet_stdp.yaml", backend="fixed", array="qat")
-    assert "rt.exact(" in open(sys.modules[type(q).__module__].__file__).read()
+@pytest.mark.equivalence
+def test_triplet_stdp_forward_is_bit_exact_or_raises() -> None:
+    """triplet_stdp clips W aligned by 2**32 (a 62-bit sum) and shifts back: computed as
+    clip(W + ((Δ + h) >> 30), lo >> 30, hi >> 30), never forming the wide sum. Δ itself (at W's frac + 30)
+    can pass 2**53 when the rule's products are large: the run-time check then raises, after every earlier
+    step agreed bit for bit; it never gives different integers."""
+    a, q, st_ = _lockstep(ROOT / "examples" / "triplet_stdp.yaml", T=300, B=3, burst=400.0)
+    assert np.count_nonzero(next(v for k, v in st_.items() if k.endswith("__dW")))
+    src = open(sys.modules[type(q).__module__].__file__).read()
+    w_update = next(line for line in src.splitlines() if line.strip().startswith("W__1 ="))
+    assert "4294967296" not in w_update and "1073741824" not in w_update  # W is never scaled by 2**32 or 2**30
+    with pytest.raises(ArithmeticError, match="2\\*\\*53"):
+        _lockstep(ROOT / "examples" / "triplet_stdp.yaml", T=200, B=2, burst=400.0)
 
 
 @pytest.mark.equivalence

@@ -133,10 +133,13 @@ class Val:
     scope: tuple = ()  # which axes it varies along: (batch, neuron) or (batch, pre, post); () for a number
     temp: bool = False  # code names a fresh int64 array this expression owns (it may be updated in place)
     # the QAT target only (float64 holding integers, exact below 2**53): ``lsh`` = (code, j) when this value is
-    # code << j; ``hi`` = (sign, code, j, rest) when it is sign * (code << j) + rest, so that a later right shift
-    # by k <= j is computed exactly as sign * (code << (j - k)) + (rest >> k) without forming the wide sum
+    # code << j; ``hi`` = (sign, code, j, rest: Val) when it is sign * (code << j) + rest, so that a later right
+    # shift by k <= j is computed exactly as sign * (code << (j - k)) + (rest >> k) without forming the wide sum;
+    # ``clip`` = (x, lo, hi) when it is clip(x, lo, hi) of such an x with literal bounds (a monotone rounding
+    # commutes with the clip: clip(x, lo, hi) >> k = clip(x >> k, lo >> k, hi >> k))
     lsh: tuple | None = None
     hi: tuple | None = None
+    clip: tuple | None = None
 
     @property
     def literal(self) -> int | None:
@@ -264,11 +267,28 @@ class FixedPrinter(Printer):
             return Val("0", v.frac - k, 0)
         mode = self.p.rounding
         frac, mag = v.frac - k, max(v.mag - k + (mode != "floor"), 1)
+        if self.qat and v.lsh is not None and v.lsh[1] >= k:  # (c·2^j + h) >> k = c·2^(j-k), as h < 2^k (any rounding)
+            if mode == "stochastic":
+                self.sites += 1  # the site numbering stays the NumPy target's
+            base, j = v.lsh
+            out = Val(base if j == k else f"({base} * {1 << (j - k)})", frac, v.mag - k, v.scope)
+            if j > k:
+                out.lsh = (base, j - k)
+            return out
+        if self.qat and v.clip is not None and v.clip[0].hi[2] >= k:
+            x, lo, hi = v.clip
+            xs = self.shift(x, k)
+            g = (lambda c: c >> k) if mode == "floor" else (lambda c: (c + (1 << (k - 1))) >> k)
+            out = Val(f"{self.ns}.clip({xs.code}, {g(lo.literal)}, {g(hi.literal)})", frac, mag, v.scope)
+            return out
         if self.qat and v.hi is not None and v.hi[2] >= k:  # floor((c·2^j + r + h) / 2^k) = c·2^(j-k) + floor((r + h) / 2^k)
             sign, base, j, rest = v.hi
-            low = self.shift(Val(rest, v.frac, v.mag, v.scope), k)
+            low = self.shift(self.narrow(rest), k)
             high = base if j == k else f"{base} * {1 << (j - k)}"
-            return Val(f"({low.code} {'+' if sign > 0 else '-'} {high})", frac, mag, v.scope)
+            out = Val(f"({low.code} {'+' if sign > 0 else '-'} {high})", frac, mag, v.scope)
+            if j > k:
+                out.hi = (sign, base, j - k, low)
+            return out
         if mode == "stochastic":
             self.sites += 1
             fn = "sround" if v.scope and v.scope[0] else "sround_shared"  # no batch axis: the same draw for every sample
@@ -286,6 +306,10 @@ class FixedPrinter(Printer):
             return Val(code, frac, mag, v.scope)
         code = f"({v.code} >> {k})" if mode == "floor" else f"(({v.code} + {1 << (k - 1)}) >> {k})"
         return Val(code, frac, mag, v.scope)
+
+    def narrow(self, v: Val) -> Val:
+        """QAT: v, checked below 2**53 at run time where its bound passes (see runtime_qat.exact)."""
+        return v if v.mag <= QAT_MAG else Val(f"rt.exact({v.code})", v.frac, v.mag, v.scope)
 
     site_base = 0
     prefix = "net"
@@ -310,7 +334,7 @@ class FixedPrinter(Printer):
             if v.literal is not None:
                 raise self.fail(f"a constant needs {v.mag} bits; the QAT target (float64 holding integers) is exact "
                                 f"below 2**{QAT_MAG}")
-            return Val(f"rt.exact({v.code})", v.frac, v.mag, v.scope, hi=v.hi)
+            return Val(f"rt.exact({v.code})", v.frac, v.mag, v.scope, hi=v.hi, clip=v.clip)
         return v
 
     def _val(self, n: Node, hint: int) -> Val:
@@ -371,11 +395,21 @@ class FixedPrinter(Printer):
         if excess > 0:  # both one step coarser, so that the sum fits
             a, b = self.shift(a, excess + 1), self.shift(b, excess + 1)
         out = self.op(op, a, b, a.frac, max(a.mag, b.mag) + 1)
-        if self.qat and out.mag > QAT_MAG and excess <= 0:  # remember the exact left shift (see Val.hi)
-            if a.lsh is not None:
-                out.hi = (1, a.lsh[0], a.lsh[1], b.code if op == "+" else f"(-{b.code})")
-            elif b.lsh is not None:
-                out.hi = (1 if op == "+" else -1, b.lsh[0], b.lsh[1], a.code)
+        if self.qat and out.mag > QAT_MAG:  # remember the exact left shift (see Val.hi)
+            # the other operand is used as it is: narrow(), checked at run time where its bound passes 2**53
+            neg = lambda v: v if op == "+" else Val(f"(-{v.code})", v.frac, v.mag, v.scope)  # noqa: E731
+            if a.hi is not None and b.hi is None:  # (s·c·2^j + r) ± b = s·c·2^j + (r ± b)
+                r = a.hi[3]
+                out.hi = a.hi[:3] + (Val(f"({self.narrow(r).code} {op} {self.narrow(b).code})", r.frac,
+                                         max(r.mag, b.mag) + 1, out.scope),)
+            elif b.hi is not None and a.hi is None:  # a ± (s·c·2^j + r) = ±s·c·2^j + (a ± r)
+                r = b.hi[3]
+                out.hi = ((b.hi[0] if op == "+" else -b.hi[0]),) + b.hi[1:3] + (
+                    Val(f"({self.narrow(a).code} {op} {self.narrow(r).code})", r.frac, max(r.mag, a.mag) + 1, out.scope),)
+            elif a.lsh is not None and b.hi is None:
+                out.hi = (1, a.lsh[0], a.lsh[1], self.narrow(neg(b)))
+            elif b.lsh is not None and a.hi is None:
+                out.hi = (1 if op == "+" else -1, b.lsh[0], b.lsh[1], self.narrow(a))
         return out
 
     def product(self, x: Node, y: Node, hint: int) -> Val:
@@ -411,8 +445,12 @@ class FixedPrinter(Printer):
             x = self.val(n.args[0], hint)
             lo, hi = (self.at(a.value, x.frac) if isinstance(a, Num) else self.rescale(self.val(a, hint), x.frac)
                       for a in n.args[1:])
-            return self.emit(f"{self.ns}.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag),
-                             _join(x.scope, _join(lo.scope, hi.scope)))
+            out = self.emit(f"{self.ns}.clip({x.code}, {lo.code}, {hi.code})", x.frac, max(x.mag, lo.mag, hi.mag),
+                            _join(x.scope, _join(lo.scope, hi.scope)))
+            if (self.qat and x.hi is not None and lo.literal is not None and hi.literal is not None
+                    and self.p.rounding != "stochastic"):
+                out.clip = (x, lo, hi)
+            return out
         if fn == "where":
             c = self.val(n.args[0], hint)
             a, b = self.pair(n.args[1], n.args[2], hint)
