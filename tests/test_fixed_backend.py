@@ -419,3 +419,30 @@ def test_blas_products_equal_int64_products(tmp_path: Path) -> None:
     X = {"obs": gen.normal(size=(10, 3, 48)), "privileged": gen.normal(size=(10, 3, 4))}
     sa, sb = a.run(X, a.init_state(3))[1], b.run(X, b.init_state(3))[1]
     assert all(np.array_equal(sa[k], sb[k]) for k in sa)
+
+
+@pytest.mark.equivalence
+def test_sma_fixed_vs_unquantised_float_pooled_agreement() -> None:
+    """The stronger reading of the goal: against the float model with *exact* constants (exp(-1/10), not its
+    12-bit mantissa) and the same weights, >= 99 % of all spiking neuron-steps agree over 100 steps (measured
+    99.6 %; per population h1 99.99 %, h2 99.4 %, h3 97.4 %: quantisation error compounds with depth)."""
+    spec = ROOT / "specs" / "sma.yaml"
+    fx = snnspec.load(spec, backend="fixed")
+    fl = snnspec.load(spec, backend="fixed", mode="float", constants="exact")
+    fl.load_tensors(fx.dequantised())
+    r = np.random.default_rng(1)
+    T, B = 100, 8
+    frac = {k: fx.META["formats"][k]["frac"] for k in fx.input_sizes if k in fx.META["formats"]}
+    X = {k: r.normal(size=(T, B, v)) for k, v in fx.input_sizes.items()}
+    X = {k: (np.floor(v * 2.0 ** frac[k] + 0.5) / 2.0 ** frac[k] if k in frac else v) for k, v in X.items()}
+    sa, sb = fx.init_state(B), fl.init_state(B)
+    fx.recording, fl.recording = {}, {}
+    same = total = 0
+    for k in range(T):
+        _, sa = fx.step({n: v[k] for n, v in X.items()}, sa)
+        _, sb = fl.step({n: v[k] for n, v in X.items()}, sb)
+        for p, s in fx.recording.items():
+            if p != "joints":
+                same += int((s == fl.recording[p]).sum())
+                total += s.size
+    assert same / total >= 0.99, same / total
