@@ -27,6 +27,27 @@ class FixedOverflowError(ArithmeticError):
 _MIN, _MAX = np.minimum.reduce, np.maximum.reduce
 
 
+def account(ST: dict[str, list[int]] | None, key: str, mn: int, mx: int, lo: int, hi: int, policy: str,
+            count_outside: Callable[[], int]) -> bool:
+    """The bookkeeping every target's ``fit`` shares: widen the range used in ``ST[key]``, and when
+    [mn, mx] leaves [lo, hi] count the elements outside and raise under the ``error`` policy. True: in range."""
+    rec = None
+    if ST is not None:
+        rec = ST.get(key)
+        if rec is None:
+            rec = ST[key] = [min(mn, 0), max(mx, 0), 0]
+        else:
+            rec[0], rec[1] = min(rec[0], mn), max(rec[1], mx)
+    if mn >= lo and mx <= hi:
+        return True
+    bad = count_outside()
+    if rec is not None:
+        rec[2] += bad
+    if policy == "error":
+        raise FixedOverflowError(f"{key}: {bad} values left the range [{lo}, {hi}] (overflow policy 'error')")
+    return False
+
+
 def fit(x: Any, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]] | None) -> np.ndarray:
     """x fitted to [lo, hi]: ``saturate`` clips, ``wrap`` keeps the low bits (two's complement), ``error``
     raises. The range used and the count of fitted elements are accumulated in ``ST[key]``."""
@@ -35,23 +56,8 @@ def fit(x: Any, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]
     if x.size == 0:
         return x
     mn, mx = int(_MIN(x, axis=None)), int(_MAX(x, axis=None))
-    rec = None
-    if ST is not None:
-        rec = ST.get(key)
-        if rec is None:
-            rec = ST[key] = [min(mn, 0), max(mx, 0), 0]
-        else:
-            if mn < rec[0]:
-                rec[0] = mn
-            if mx > rec[1]:
-                rec[1] = mx
-    if mn >= lo and mx <= hi:
+    if account(ST, key, mn, mx, lo, hi, policy, lambda: int(np.count_nonzero((x < lo) | (x > hi)))):
         return x
-    bad = int(np.count_nonzero((x < lo) | (x > hi)))
-    if rec is not None:
-        rec[2] += bad
-    if policy == "error":
-        raise FixedOverflowError(f"{key}: {bad} values left the range [{lo}, {hi}] (overflow policy 'error')")
     if policy == "wrap":
         span = hi - lo + 1
         return ((x - lo) & (span - 1)) + lo

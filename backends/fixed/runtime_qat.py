@@ -138,23 +138,9 @@ def fit(x: Any, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]
     mn_t, mx_t = torch.aminmax(x.detach())
     mn, mx = float(mn_t), float(mx_t)
     _check_exact(x, mn, mx, key)
-    rec = None
-    if ST is not None:
-        rec = ST.get(key)
-        if rec is None:
-            rec = ST[key] = [min(int(mn), 0), max(int(mx), 0), 0]
-        else:
-            if mn < rec[0]:
-                rec[0] = int(mn)
-            if mx > rec[1]:
-                rec[1] = int(mx)
-    if mn >= lo and mx <= hi:
+    xd = x.detach()
+    if nprt.account(ST, key, int(mn), int(mx), lo, hi, policy, lambda: int(torch.count_nonzero((xd < lo) | (xd > hi)))):
         return x
-    bad = int(torch.count_nonzero((x.detach() < lo) | (x.detach() > hi)))
-    if rec is not None:
-        rec[2] += bad
-    if policy == "error":
-        raise FixedOverflowError(f"{key}: {bad} values left the range [{lo}, {hi}] (overflow policy 'error')")
     if policy == "wrap":
         span = hi - lo + 1
         y = (((x.detach().to(I64) - lo) & (span - 1)) + lo).to(F64)

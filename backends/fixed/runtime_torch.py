@@ -46,23 +46,8 @@ def fit(x: Any, lo: int, hi: int, policy: str, key: str, ST: dict[str, list[int]
         return x
     mn_t, mx_t = torch.aminmax(x)
     mn, mx = int(mn_t), int(mx_t)
-    rec = None
-    if ST is not None:
-        rec = ST.get(key)
-        if rec is None:
-            rec = ST[key] = [min(mn, 0), max(mx, 0), 0]
-        else:
-            if mn < rec[0]:
-                rec[0] = mn
-            if mx > rec[1]:
-                rec[1] = mx
-    if mn >= lo and mx <= hi:
+    if nprt.account(ST, key, mn, mx, lo, hi, policy, lambda: int(torch.count_nonzero((x < lo) | (x > hi)))):
         return x
-    bad = int(torch.count_nonzero((x < lo) | (x > hi)))
-    if rec is not None:
-        rec[2] += bad
-    if policy == "error":
-        raise FixedOverflowError(f"{key}: {bad} values left the range [{lo}, {hi}] (overflow policy 'error')")
     if policy == "wrap":
         span = hi - lo + 1
         return ((x - lo) & (span - 1)) + lo
