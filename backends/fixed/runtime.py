@@ -306,19 +306,23 @@ class Runtime:
         return out
 
     # -- running --------------------------------------------------------------------------------
+    def _checked_names(self, X: Mapping[str, Any], outputs: Iterable[str] | None) -> list[str]:
+        """The requested output names, after checking that every input is there and every output exists."""
+        missing = set(self.META["inputs"]) - set(X)
+        if missing:
+            raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
+        names = self.output_names if outputs is None else list(outputs)
+        unknown = set(names) - set(self.output_names)
+        if unknown:
+            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
+        return names
+
     def step(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """One step: ``inputs[name]`` is ``[B, ...]`` float; returns float outputs ``[B, size]`` and the state.
         ``outputs`` limits what is computed beyond the dynamics (e.g. not the critic)."""
         X = {k: np.asarray(v, dtype=np.float64) for k, v in inputs.items()}
-        if len(X) < len(self.META["inputs"]):
-            missing = set(self.META["inputs"]) - set(X)
-            if missing:
-                raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
-        names = self.output_names if outputs is None else list(outputs)
-        unknown = set(names) - set(self.output_names)
-        if unknown:
-            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
+        names = self._checked_names(X, outputs)
         out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
         return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 

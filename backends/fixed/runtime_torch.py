@@ -240,13 +240,7 @@ class Runtime(nprt.Runtime):
     def step(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
         X = {k: _t(v, F64) for k, v in inputs.items()}
-        missing = set(self.META["inputs"]) - set(X)
-        if missing:
-            raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
-        names = self.output_names if outputs is None else list(outputs)
-        unknown = set(names) - set(self.output_names)
-        if unknown:
-            raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
+        names = self._checked_names(X, outputs)
         out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
         return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 
