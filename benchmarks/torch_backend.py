@@ -43,6 +43,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+try:
+    from snnspec import host_memory
+except ImportError:  # snnspec not installed: its contenders are reported unavailable, the peers still run
+    host_memory = None
+
 ROOT = Path(__file__).resolve().parents[1]
 NONPLASTIC_SPEC = ROOT / "specs" / "sma_nonplastic.yaml"
 PLASTIC_SPEC = ROOT / "specs" / "sma.yaml"
@@ -76,6 +81,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="batch of the plastic window whose peak memory is measured in a subprocess; 0 skips it (default 2048)",
     )
     ap.add_argument("--compile", action="store_true", help="snnspec.load(..., compile=True): torch.compile the plasticity kernels")
+    ap.add_argument(
+        "--system-malloc",
+        action="store_true",
+        help="keep glibc's malloc thresholds (default: raise them for every contender, see snnspec.host_memory)",
+    )
     ap.add_argument("--seed", type=int, default=0, help="seed of the input, the target and the shared weights")
     # Internal: the subprocess that runs one plastic window and reports its peak memory.
     ap.add_argument("--plastic-window-child", action="store_true", help=argparse.SUPPRESS)
@@ -332,7 +342,8 @@ def plastic_window_child(args) -> None:
 def measure_plastic_peak(args) -> dict:
     """Runs plastic_window_child at --big-batch in a fresh interpreter; returns its JSON (or a reason)."""
     cmd = [sys.executable, __file__, "--plastic-window-child", "--device", args.device, "--batch", str(args.big_batch),
-           "--steps", str(args.steps), "--threads", str(args.threads), "--seed", str(args.seed)] + (["--compile"] if args.compile else [])
+           "--steps", str(args.steps), "--threads", str(args.threads), "--seed", str(args.seed)] + (["--compile"] if args.compile else []) + (
+        ["--system-malloc"] if args.system_malloc else [])
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if r.returncode != 0:
         tail = (r.stderr.strip().splitlines() or ["(no stderr)"])[-1]
@@ -458,6 +469,10 @@ def attempt(name: str, fn, *fn_args) -> Result:
         return Result(name, reason=f"{type(e).__name__}: {e}")
 
 
+def allocator_state() -> str:
+    return "glibc malloc defaults (snnspec not importable)" if host_memory is None else host_memory.state()
+
+
 def ratio(a: float | None, b: float | None) -> float | None:
     return round(a / b, 3) if a is not None and b else None
 
@@ -468,6 +483,11 @@ def main() -> None:
     COMPILE = args.compile
     if args.device == "cuda" and not torch.cuda.is_available():
         sys.exit("--device cuda: torch sees no CUDA device")
+    # The allocator is process-wide: set it (or not) before any contender allocates, the same for all of them.
+    if args.system_malloc:
+        os.environ["SNNSPEC_KEEP_FREED_MEMORY"] = "0"
+    elif host_memory is not None:
+        host_memory.keep_freed_memory()
     if args.plastic_window_child:
         plastic_window_child(args)
         return
@@ -476,6 +496,7 @@ def main() -> None:
     x, target = make_data(args.seed, args.steps, args.batch, args.device)
     print(f"torch {torch.__version__}, device {args.device}, {torch.get_num_threads()} threads, "
           f"batch {args.batch}, {args.steps} steps, median of {args.runs} rounds after {args.warmup} warm-ups")
+    print(f"allocator (all contenders): {allocator_state()}")
 
     weights = seeded_weights(args.seed, args.device)  # shared by every contender
     results: dict[str, Result] = {}
@@ -513,6 +534,7 @@ def main() -> None:
         "threads": torch.get_num_threads(),
         "big_batch": args.big_batch,
         "other_cpu_load": None if others is None else round(others, 2),
+        "allocator": allocator_state(),
         "unavailable": {name: r.reason for name, r in results.items() if r.reason},
     }
     if "reason" in peak:

@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from snnspec import host_memory
 from snnspec.ir.build import IR, build_ir
 
 BACKENDS = ("torch", "fixed")
@@ -91,8 +92,13 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     checkpoint only windows too large for ``model.checkpoint_budget``); ``compile`` (hand the plasticity kernels
     to ``torch.compile``: much faster plastic steps after a compile of some seconds); ``batched=False`` (step
     every task under plain autograd, rules included, no generated adjoints: the reference the fast path is
-    tested against)."""
+    tested against).
+
+    On the CPU this also raises glibc's malloc thresholds for the process (:mod:`snnspec.host_memory`);
+    ``SNNSPEC_KEEP_FREED_MEMORY=0`` keeps the defaults."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
+    if (backend == "fixed" or str(device).startswith("cpu")) and host_memory.enabled_by_environment():
+        host_memory.keep_freed_memory()  # no page faults on every window's fresh tensors (see host_memory)
     if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode),
         # array ("numpy", or "torch": the same integer program on int64 torch tensors, the Torch integer emulation;
         # or "qat": the same program on float64 tensors with straight-through rounding, an nn.Module for QAT)
