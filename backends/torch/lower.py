@@ -224,7 +224,9 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "uses_s_det": uses_s_det,
         "saved": saved,
         "partials": partials,
-        "chain": chain,
+        "chain": chain["lines"],
+        "chain_prelude": chain["prelude"],
+        "chain_epilogue": chain["epilogue"],
         "kept": plan.kept_bars,
         "zero_starts": [v for v in start if v not in in_chain],
         "input_in_chain": "I" in in_chain,
@@ -233,27 +235,52 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
     }
 
 
-def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> list[dict[str, str]]:
+def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> dict[str, list]:  # noqa: C901
     """The backward time loop as few kernels as possible: a bar that is one product and feeds one sum is
     inlined there, ``y + a * b`` becomes ``torch.addcmul`` (``torch.add(..., alpha=c)`` for a number c), and
-    the input's bar is written straight into ``g_I[k]``."""
+    the input's bar is written straight into ``g_I[k]``. Two rewrites take kernels out of the loop:
+
+    - *hoisting*: the terms of the input's bar that come straight from the outputs, ``g_out[k] · D[k]``, are
+      one product over the whole window before the loop, written into ``g_I``; the loop adds the rest in place;
+    - *scale forwarding*: a carried bar that is one product with a number, ``b_v = x̄ · c``, is never formed:
+      the next step reads ``x̄`` (still in its buffer) with the factor ``c`` folded into the kernel that uses
+      it; only the bar of the window's initial state is formed, after the loop.
+
+    Returns ``{"prelude": [...], "lines": [...], "epilogue": [...]}`` (code before, inside and after the loop)."""
     from snnspec.expr.nodes import Num
 
-    rows = []  # [target, sums, prods]; a prod is (bar, factor code, factor is a number)
+    rows = []  # [target, sums, prods, out]; a prod is (bar, factor code, factor is a number)
     for x, seeds, terms in plan.chain:
         target = "g_I[k]" if x == "I" else (f"b_{x}" if x in start else f"{x}_bar")
         sums = list(seeds) + [f"{c}_bar" for c, d, w in terms if d is None]
         prods = [(f"{c}_bar", f"{d}[k]" if w else d, isinstance(partial_expr[d], Num)) for c, d, w in terms if d is not None]
-        rows.append([target, sums, prods])
-    uses: dict[str, int] = {}
-    for _, sums, prods in rows:
-        for name in sums + [p[0] for p in prods]:
-            uses[name] = uses.get(name, 0) + 1
+        rows.append([target, sums, prods, None])
+
+    def uses() -> dict[str, int]:
+        n: dict[str, int] = {}
+        for _, sums, prods, _ in rows:
+            for name in sums + [p[0] for p in prods]:
+                n[name] = n.get(name, 0) + 1
+        return n
+
+    # a pure alias (one sum, no product) of a bar defined in this step or a seed: substituted, no line
+    carried = {f"b_{v}" for v in start}
+    kept = {f"{c}_bar" for c in plan.kept_bars}  # stored per step for parameter gradients: keep their names
+    alias: dict[str, str] = {}
+    for r in rows:
+        r[1] = [alias.get(a, a) for a in r[1]]
+        r[2] = [(alias.get(a, a), b, num) for a, b, num in r[2]]
+        if r[0] not in carried | kept and r[0] != "g_I[k]" and len(r[1]) == 1 and not r[2]:
+            alias[r[0]] = r[1][0]
+            r[0] = None
+    rows = [r for r in rows if r[0] is not None]
+    n_uses = uses()
     defs: dict[str, list] = {}
     for r in rows:  # only definitions earlier in this step may be inlined (b_* read at the top is last step's)
         for name in list(r[1]):
             d = defs.get(name)
-            if d is not None and uses.get(name) == 1 and not d[1] and len(d[2]) == 1 and not r[2]:
+            if (d is not None and n_uses.get(name) == 1 and not d[1] and len(d[2]) == 1 and not r[2]
+                    and d[0] not in carried | kept):
                 r[1].remove(name)
                 r[2].append(d[2][0])
                 d[0] = None  # drop the inlined line
@@ -263,24 +290,76 @@ def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> l
     if target_of_i is not None and not target_of_i[2] and len(target_of_i[1]) == 1:
         src = next((r for r in rows if r[0] == target_of_i[1][0]), None)
         if src is not None:
-            src.append("g_I[k]")
+            src[3] = "g_I[k]"
             rows.remove(target_of_i)
-    lines = []
     for r in rows:
-        target, sums, prods = r[0], r[1], r[2]
-        out = r[3] if len(r) > 3 else ("g_I[k]" if target == "g_I[k]" else None)
-        o = f", out={out}" if out else ""
-        if len(sums) == 1 and len(prods) == 1:
-            a, b, is_num = prods[0]
-            code = f"torch.add({sums[0]}, {a}, alpha={b}{o})" if is_num else f"torch.addcmul({sums[0]}, {a}, {b}{o})"
-        elif not sums and len(prods) == 1 and not prods[0][2]:
-            code = f"torch.mul({prods[0][0]}, {prods[0][1]}{o})"
+        if r[0] == "g_I[k]":
+            r[3] = "g_I[k]"
+
+    prelude: list[str] = []
+    epilogue: list[str] = []
+    # hoisting: g_out[k] * (window partial or number) in the row that writes g_I[k]
+    hoisted: set[int] = set()
+    for i, r in enumerate(rows):
+        if r[3] != "g_I[k]":
+            continue
+        direct = [p for p in r[2] if p[0] == "g_out[k]" and (p[2] or p[1].endswith("[k]"))]
+        for a, b, num in direct:
+            whole = b if num else b[: -len("[k]")]
+            if i not in hoisted:
+                prelude.append(f"torch.mul(g_out, {whole}, out=g_I)  # the terms straight from the outputs, all steps at once")
+            else:
+                prelude.append(f"g_I.add_(g_out, alpha={whole})" if num else f"g_I.addcmul_(g_out, {whole})")
+            hoisted.add(i)
+            r[2].remove((a, b, num))
+    # scale forwarding of carried bars b_v = x̄ · number, read by exactly one single-kernel row of the next step
+    n_uses = uses()
+    for r in list(rows):
+        tgt = r[0]
+        if tgt not in carried or r[1] or len(r[2]) != 1 or not r[2][0][2] or n_uses.get(tgt) != 1:
+            continue
+        user = next(u for u in rows if tgt in u[1])
+        if len(user[1]) + len(user[2]) > (1 if rows.index(user) in hoisted else 2) or rows.index(user) > rows.index(r):
+            continue
+        bar, factor, _ = r[2][0]
+        v = tgt[2:]
+        prelude.append(f"c_{v}, f_{v} = {tgt}, 1.0  # {tgt} = c_{v} * f_{v}: the factor is folded into the next step's add")
+        user[1].remove(tgt)
+        user[2].append((f"c_{v}", f"f_{v}", True))
+        r[0], r[1], r[2], r[3] = f"c_{v}, f_{v}", [], [], f"{bar}, {factor}"
+        epilogue.append(f"{tgt} = c_{v} * f_{v}")
+
+    lines = []
+    for i, r in enumerate(rows):
+        target, sums, prods, out = r
+        if target.startswith("c_") and not sums and not prods:  # a forwarded carried bar
+            lines.append({"target": target, "code": out})
+            continue
+        if i in hoisted:  # g_I[k] already holds the hoisted terms: add the rest in place
+            if len(sums) == 1 and not prods:
+                code = f"g_I[k].add_({sums[0]})"
+            elif not sums and len(prods) == 1:
+                a, b, is_num = prods[0]
+                code = f"g_I[k].add_({a}, alpha={b})" if is_num else f"g_I[k].addcmul_({a}, {b})"
+            elif not sums and not prods:
+                code = "g_I[k]"
+            else:
+                code = "g_I[k].add_(" + " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) + ")"
         else:
-            code = " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) or "zero"
-            if out:
-                code = f"{out}.copy_({code})"
+            o = f", out={out}" if out else ""
+            if len(sums) == 1 and len(prods) == 1:
+                a, b, is_num = prods[0]
+                code = f"torch.add({sums[0]}, {a}, alpha={b}{o})" if is_num else f"torch.addcmul({sums[0]}, {a}, {b}{o})"
+            elif not sums and len(prods) == 1 and not prods[0][2]:
+                code = f"torch.mul({prods[0][0]}, {prods[0][1]}{o})"
+            elif len(sums) == 2 and not prods:
+                code = f"torch.add({sums[0]}, {sums[1]}{o})"
+            else:
+                code = " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) or "zero"
+                if out:
+                    code = f"{out}.copy_({code})"
         lines.append({"target": target if target != "g_I[k]" else "g_I_k", "code": code})
-    return lines
+    return {"prelude": prelude, "lines": lines, "epilogue": epilogue}
 
 
 def rule_constants(e: ProjectionEdge) -> dict[str, float]:
