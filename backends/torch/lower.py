@@ -10,6 +10,7 @@ are time-batched again.
 from __future__ import annotations
 
 import keyword
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -145,34 +146,6 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         saved_set.discard("arg")
         if fused[0] not in start:
             saved_set.add(fused[0])
-    fwin: list[str] = []
-    for a in prog.forward:
-        if fused is not None and a.target == "arg":
-            continue
-        if a.kind == "spike":
-            x, theta = fused if fused is not None else ("arg", "0.0")
-            diff_code = f"{x} - {theta}" if fused is not None else "arg"
-            fwin.append(f"s = {'torch.gt' if strict else 'torch.ge'}({x}, {theta}, out=OUT[k]) if kind != 'smooth' else "
-                        f"OUT[k].copy_(rt.heaviside({diff_code}, {strict}, kind, slope))")
-            if uses_s_det:
-                fwin.append("s_det = s")
-            continue
-        targets = []
-        if a.target in finals:
-            targets.append(f"{finals[a.target]}_W[k + 1]")
-        if a.target == prog.out:
-            targets.append("OUT[k]")
-        if a.target in saved_set:
-            targets.append(f"{a.target}_W[k]")
-        if not targets:
-            fwin.append(f"{a.target} = {pr(a.expr)}")
-            continue
-        fwin.append(f"{a.target} = {write_into(pr, a.expr, targets[0])}")
-        fwin.extend(f"{tgt}.copy_({a.target})" for tgt in targets[1:])
-    for v in prog.state:  # a state variable no equation changes
-        if prog.final[v] == prog.start[v]:
-            fwin.append(f"{prog.start[v]}_W[k + 1] = {prog.start[v]}")
-
     def win(name: str) -> str:
         if name == prog.out:
             return "OUT"
@@ -192,7 +165,47 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
                     d["code"] = f"rt.surrogate_grad_(torch.sub({x_w}, {fused[1]}), kind, slope)"
                 else:
                     d["code"] = "rt.surrogate_grad_inplace(ctx, arg_W, kind, slope)"
+    # a start state the backward never reads needs no slot per step: two slots, used in turn
+    read_back = " ".join(d["code"] for d in partials)
+    rolling = [v for v in start if not re.search(rf"\b{v}_W\b", read_back)]
+
+    def next_slot(v: str) -> str:
+        return f"{v}_S__k[(k + 1) % 2]" if v in rolling else f"{v}_W__k[k + 1]"
+
+    fwin: list[str] = []
+    for a in prog.forward:
+        if fused is not None and a.target == "arg":
+            continue
+        if a.kind == "spike":
+            x, theta = fused if fused is not None else ("arg", "0.0")
+            diff_code = f"{x} - {theta}" if fused is not None else "arg"
+            fwin.append(f"s = {'torch.gt' if strict else 'torch.ge'}({x}, {theta}, out=OUT__k[k]) if kind != 'smooth' else "
+                        f"OUT__k[k].copy_(rt.heaviside({diff_code}, {strict}, kind, slope))")
+            if uses_s_det:
+                fwin.append("s_det = s")
+            continue
+        targets = []
+        if a.target in finals:
+            targets.append(next_slot(finals[a.target]))
+        if a.target == prog.out:
+            targets.append("OUT__k[k]")
+        if a.target in saved_set:
+            targets.append(f"{a.target}_W__k[k]")
+        if not targets:
+            fwin.append(f"{a.target} = {pr(a.expr)}")
+            continue
+        fwin.append(f"{a.target} = {write_into(pr, a.expr, targets[0])}")
+        fwin.extend(f"{tgt}.copy_({a.target})" for tgt in targets[1:])
+    for v in prog.state:  # a state variable no equation changes
+        if prog.final[v] == prog.start[v]:
+            fwin.append(f"{next_slot(prog.start[v])}.copy_({prog.start[v]})")
+
     chain = _chain_lines(plan, start, {n: e for n, e, _ in plan.partials})
+    stepped = sorted(set(re.findall(r"\b(\w+)\[k\]", " ".join(line["code"] for line in chain["lines"]))))
+    for line in chain["lines"]:  # per-step views formed once, before the loop
+        line["code"] = re.sub(r"\b(\w+)\[k\]", lambda m: f"{m.group(1)}__k[k]" if m.group(1) in stepped else m.group(0), line["code"])
+    if stepped:
+        chain["prelude"].append(f"{', '.join(x + '__k' for x in stepped)}, = {', '.join(x + '.unbind(0)' for x in stepped)},")
     in_chain = {x for x, _, _ in plan.chain}
     params = prog.params
     param_grads = []
@@ -221,6 +234,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "strict": bool(model.spike.strict) if model.spike else False,
         "forward": fwd,
         "forward_window": fwin,
+        "rolling": rolling,
         "uses_s_det": uses_s_det,
         "saved": saved,
         "partials": partials,
@@ -233,6 +247,16 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "param_grads": param_grads,
         "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
     }
+
+
+def stateless_changed(model: NeuronDef, constants: dict[str, float]) -> set[str] | None:
+    """The state variables a step writes, when no equation reads the state at the start of the step (a readout
+    with zero leak, ``v = I``): then steps are independent and the window is one elementwise pass. None if not."""
+    prog = neuron_program(model, with_adjoint=False, constants=constants)
+    starts = set(prog.start.values())
+    if prog.out in starts or any(starts & {x.name for x in a.expr.symbols()} for a in prog.forward):
+        return None
+    return {v for v in prog.state if prog.final[v] != prog.start[v]}
 
 
 def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> dict[str, list]:  # noqa: C901
@@ -267,11 +291,19 @@ def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> d
     carried = {f"b_{v}" for v in start}
     kept = {f"{c}_bar" for c in plan.kept_bars}  # stored per step for parameter gradients: keep their names
     alias: dict[str, str] = {}
-    for r in rows:
+
+    def last_use(name: str) -> int:
+        return max((i for i, r in enumerate(rows) if name in r[1] or name in [p[0] for p in r[2]]), default=-1)
+
+    for i, r in enumerate(rows):
         r[1] = [alias.get(a, a) for a in r[1]]
         r[2] = [(alias.get(a, a), b, num) for a, b, num in r[2]]
         if r[0] not in carried | kept and r[0] != "g_I[k]" and len(r[1]) == 1 and not r[2]:
-            alias[r[0]] = r[1][0]
+            src = r[1][0]
+            redefined = next((j for j, q in enumerate(rows) if q[0] == src and j > i), None)
+            if redefined is not None and last_use(r[0]) > redefined:  # the source changes before the last use
+                continue
+            alias[r[0]] = src
             r[0] = None
     rows = [r for r in rows if r[0] is not None]
     n_uses = uses()
@@ -619,6 +651,15 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         consts = constants_of(pop)
         params = ", ".join(f'P["{pop.name}__{p}"]' for p in pop.model.params if p not in consts)
         state = [f"{pop.name}__{v}" for v in pop.model.state]
+        if batched and stateless_changed(pop.model, consts) is not None:
+            # no equation reads the state at the start of the step: the step itself, over the whole window
+            changed = stateless_changed(pop.model, consts)
+            st_in = ", ".join(f'st["{s}"]' for s in state)
+            finals = ", ".join(f"F_{s}" for s in state)
+            lines = [f'Y_{pop.name}, {finals} = neuron_{model}_step({current}, tw.unsqueeze(-1), *self.sg("{pop.model.name}"), '
+                     f'{st_in}{", " if params else ""}{params})  # stateless: all steps at once']
+            lines += [f'st["{s}"] = F_{s}[-1]' for s, v in zip(state, pop.model.state) if v in changed]
+            return lines
         if batched:
             st_in = ", ".join(f'st["{s}"]' for s in state)
             outs = ", ".join(f'st["{s}"]' for s in state)
