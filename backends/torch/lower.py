@@ -162,7 +162,11 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
             if d["name"] == arg_readers[0][0]:
                 if fused is not None:  # arg was never stored: form it over the window, then convert it
                     x_w = f"{fused[0]}_W"
-                    d["code"] = f"rt.surrogate_grad_(torch.sub({x_w}, {fused[1]}), kind, slope)"
+                    others = " ".join(o["code"] for o in partials if o is not d)
+                    if re.search(rf"\b{x_w}\b", others) or fused[0] in start:
+                        d["code"] = f"rt.surrogate_grad_(torch.sub({x_w}, {fused[1]}), kind, slope)"
+                    else:  # read by nothing else: converted in its own buffer
+                        d["code"] = f"rt.surrogate_grad_inplace(ctx, {x_w}, kind, slope, {fused[1]})"
                 else:
                     d["code"] = "rt.surrogate_grad_inplace(ctx, arg_W, kind, slope)"
     # a start state the backward never reads needs no slot per step: two slots, used in turn

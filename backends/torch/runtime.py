@@ -22,7 +22,7 @@ Tensor = torch.Tensor
 def surrogate_grad(x: Tensor, kind: str, slope: float) -> Tensor:
     """σ'(x), the pseudo-derivative of the spike step H(x)."""
     if kind in ("fast_sigmoid", "superspike"):  # SuperSpike's is the fast sigmoid's derivative
-        return x.abs().mul_(slope).add_(1.0).reciprocal_().square_()  # 1 / (slope |x| + 1)^2, one buffer
+        return x.abs().mul_(slope).add_(1.0).pow_(-2)  # 1 / (slope |x| + 1)^2, one buffer
     if kind == "atan":
         return (slope / 2.0) / (1.0 + (math.pi / 2.0 * slope * x) ** 2)
     if kind == "sigmoid" or kind == "smooth":
@@ -38,18 +38,17 @@ def surrogate_grad(x: Tensor, kind: str, slope: float) -> Tensor:
 def surrogate_grad_(buf: Tensor, kind: str, slope: float) -> Tensor:
     """σ'(buf) written into the fresh buffer ``buf``."""
     if kind in ("fast_sigmoid", "superspike"):
-        return buf.abs_().mul_(slope).add_(1.0).reciprocal_().square_()
+        return buf.abs_().mul_(slope).add_(1.0).pow_(-2)  # four passes over the window, no new buffer
     return buf.copy_(surrogate_grad(buf, kind, slope))
 
 
-def surrogate_grad_inplace(ctx: Any, buf: Tensor, kind: str, slope: float) -> Tensor:
-    """σ'(buf) computed into ``buf`` itself, once per autograd node (a repeated backward reuses it)."""
+def surrogate_grad_inplace(ctx: Any, buf: Tensor, kind: str, slope: float, theta: Any = None) -> Tensor:
+    """σ'(buf - theta) computed into ``buf`` itself, once per autograd node (a repeated backward reuses it)."""
     if getattr(ctx, "_surrogate_done", False):
         return buf
-    if kind in ("fast_sigmoid", "superspike"):
-        buf.abs_().mul_(slope).add_(1.0).reciprocal_().square_()
-    else:
-        buf.copy_(surrogate_grad(buf, kind, slope))
+    if theta is not None:
+        buf.sub_(theta)
+    surrogate_grad_(buf, kind, slope)
     ctx._surrogate_done = True
     return buf
 
