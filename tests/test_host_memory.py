@@ -1,0 +1,68 @@
+"""snnspec.host_memory: glibc's malloc thresholds, raised by snnspec.load on the CPU unless switched off."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from snnspec import host_memory
+
+glibc = sys.platform.startswith("linux") and os.confstr("CS_GNU_LIBC_VERSION").startswith("glibc")
+
+
+def _run(code: str, **env: str) -> str:
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, **env}, check=True)
+    return out.stdout.strip()
+
+
+def test_environment_switch(monkeypatch: pytest.MonkeyPatch) -> None:
+    for off in ("0", "false", "No", "off"):
+        monkeypatch.setenv("SNNSPEC_KEEP_FREED_MEMORY", off)
+        assert not host_memory.enabled_by_environment()
+    monkeypatch.setenv("SNNSPEC_KEEP_FREED_MEMORY", "1")
+    assert host_memory.enabled_by_environment()
+    monkeypatch.delenv("SNNSPEC_KEEP_FREED_MEMORY")
+    assert host_memory.enabled_by_environment()
+
+
+@pytest.mark.skipif(not glibc, reason="mallopt is glibc's")
+def test_import_changes_nothing_and_load_raises_the_thresholds() -> None:
+    code = ("import snnspec\nfrom snnspec import host_memory as h\nprint(h.state())\n"
+            "snnspec.load('tests/specs/tiny_plastic.yaml')\nprint(h.state())")
+    before, after = _run(code).splitlines()
+    assert before == "glibc malloc defaults"
+    assert after.startswith("glibc malloc: mmap threshold 32 MiB, trim threshold 1024 MiB")
+
+
+@pytest.mark.skipif(not glibc, reason="mallopt is glibc's")
+def test_switched_off_by_the_environment() -> None:
+    code = "import snnspec\nfrom snnspec import host_memory as h\nsnnspec.load('tests/specs/tiny_plastic.yaml')\nprint(h.state())"
+    assert _run(code, SNNSPEC_KEEP_FREED_MEMORY="0") == "glibc malloc defaults"
+
+
+@pytest.mark.skipif(not glibc, reason="mallopt is glibc's")
+def test_freed_blocks_are_reused_without_page_faults() -> None:
+    """A window-like pattern (three 16 MiB tensors written, then freed together): with glibc's defaults the freed
+    top of the heap is trimmed and every repeat faults its pages in again; with the thresholds raised it does not."""
+    code = """
+import resource, torch
+from snnspec import host_memory as h
+def faults(n=10):
+    r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(n):
+        bufs = [torch.ones(4 << 20) for _ in range(3)]  # 3 x 16 MiB, every page written
+        del bufs
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+faults(2)
+default = faults()
+ok = h.keep_freed_memory()
+faults(2)
+print(default, ok, faults())
+"""
+    default, ok, raised = _run(code).split()
+    assert ok == "True"
+    assert int(default) > 10 * 1024, default  # at least 4 MiB of fresh pages per repeat
+    assert int(raised) < 1000, raised
