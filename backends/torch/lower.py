@@ -441,11 +441,20 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     for b in lines:
         x = pr.sym(b.var)
         negative = isinstance(b.term, Unary) and b.term.op == "-"
-        term = f"rt.sum_to({pr(b.term.operand if negative else b.term)}, {x}.shape)"  # reduce, then negate
-        if b.accumulate:
-            code = f"{x}_bar {'-' if negative else '+'} {term}"
+        body = b.term.operand if negative else b.term
+        factors = _factors(body)
+        if len(factors) >= 2:  # a product: summed with fewer passes (numbers and small factors after the sum)
+            args = ", ".join(pr.top(f) for f in factors)
+            if b.accumulate:
+                code = f"rt.acc_prod({x}_bar, {-1.0 if negative else 1.0}, {x}.shape, {args})"
+            else:
+                code = f"rt.sum_prod({x}.shape, {'-1.0, ' if negative else ''}{args})"
         else:
-            code = f"-{term}" if negative else term
+            term = f"rt.sum_to({pr(body)}, {x}.shape)"  # reduce, then negate
+            if b.accumulate:
+                code = f"{x}_bar {'-' if negative else '+'} {term}"
+            else:
+                code = f"-{term}" if negative else term
         adjoint.append({"target": f"{x}_bar", "code": code})
     # an output that is also an input (a state no equation changes) passes its bar straight through
     grads = []
@@ -480,6 +489,15 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "final": [prog.final[v] for v in e.rule.state] + [prog.weight],
         "equations": [q.eq.text for q in e.rule.update],
     }
+
+
+def _factors(node: Any) -> list[Any]:
+    """The factors of a product tree ``a * (b * c)`` -> [a, b, c]; anything else is one factor."""
+    from snnspec.expr.nodes import Binary
+
+    if isinstance(node, Binary) and node.op == "*":
+        return _factors(node.left) + _factors(node.right)
+    return [node]
 
 
 # ------------------------------------------------------------------------------------- partition

@@ -141,6 +141,67 @@ def sum_to(g: Tensor, shape: torch.Size) -> Tensor:
     return g.sum(dim=dims, keepdim=True) if dims else g
 
 
+def _split_factors(shape: torch.Size, factors: tuple[Any, ...]) -> tuple[float, list[Tensor], list[Tensor], list[int], int]:
+    """(number, inner, outer, reduced dims) of a product summed to ``shape``: outer factors are constant along
+    every summed dimension, so they can multiply the (small) sum instead of the (large) product."""
+    num, tensors = 1.0, []
+    for f in factors:
+        if isinstance(f, Tensor):
+            tensors.append(f)
+        else:
+            num *= float(f)
+    nd = max(len(shape), *(t.dim() for t in tensors))
+    full = (1,) * nd + tuple(torch.broadcast_shapes(*(t.shape for t in tensors)))
+    full = full[len(full) - nd:]
+    target = (1,) * (nd - len(shape)) + tuple(shape)
+    reduced = [d for d in range(nd) if target[d] == 1 and full[d] != 1]
+
+    def constant_along_reduced(t: Tensor) -> bool:
+        sz = (1,) * (nd - t.dim()) + tuple(t.shape)
+        return all(sz[d] == 1 for d in reduced)
+
+    outer = [t for t in tensors if reduced and constant_along_reduced(t)]
+    inner = [t for t in tensors if not (reduced and constant_along_reduced(t))]
+    return num, inner, outer, reduced, nd
+
+
+def _product(ts: list[Tensor]) -> Tensor:
+    """The product of ``ts``, smallest first, in one fresh buffer where the shapes allow."""
+    ts = sorted(ts, key=lambda t: t.numel())
+    acc = ts[0] * ts[1]
+    for t in ts[2:]:
+        acc = acc.mul_(t) if torch.broadcast_shapes(acc.shape, t.shape) == acc.shape else acc * t
+    return acc
+
+
+def sum_prod(shape: torch.Size, *factors: Any) -> Tensor:
+    """``sum_to(f1 * f2 * ..., shape)`` in fewer passes over the large operands (the rules' adjoints): numbers and
+    factors constant along the summed dimensions multiply the sum; the rest multiply smallest first, in place."""
+    num, inner, outer, reduced, nd = _split_factors(shape, factors)
+    if not inner:
+        out = outer[0] if len(outer) == 1 else _product(outer)
+    else:
+        out = inner[0] if len(inner) == 1 else _product(inner)
+        off = nd - out.dim()
+        dims = tuple(d - off for d in reduced if d >= off and out.shape[d - off] != 1)
+        out = out.sum(dim=dims, keepdim=True) if dims else out
+        if outer:
+            out = out * (outer[0] if len(outer) == 1 else _product(outer))
+    return sum_to(out * num if num != 1.0 else out, shape)
+
+
+def acc_prod(acc: Tensor, sign: float, shape: torch.Size, *factors: Any) -> Tensor:
+    """``acc + sign * sum_to(f1 * f2 * ..., shape)``; with nothing to sum, one ``torch.addcmul``."""
+    num, inner, outer, reduced, _ = _split_factors(shape, factors)
+    if not reduced and len(inner) >= 2:
+        big = max(inner, key=lambda t: t.numel())
+        rest = [t for t in inner if t is not big]
+        small = rest[0] if len(rest) == 1 else _product(rest)
+        if torch.broadcast_shapes(big.shape, small.shape) == acc.shape:
+            return torch.addcmul(acc, big, small, value=sign * num)
+    return torch.add(acc, sum_prod(shape, *factors), alpha=sign)
+
+
 ACTIVATIONS = {
     "identity": nn.Identity,
     "relu": nn.ReLU,

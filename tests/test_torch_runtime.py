@@ -1,0 +1,44 @@
+"""The Torch runtime's reduction helpers against the plain formula they replace."""
+
+from __future__ import annotations
+
+import functools
+import operator
+
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from snnspec.backends.torch import runtime as rt
+
+SCOPES = {"synapse": (3, 4, 5), "pre": (3, 4, 1), "post": (3, 1, 5), "projection": (3, 1, 1), "param": (4, 5),
+          "param_pre": (4, 1), "scalar": ()}
+
+
+def _tensor(scope: str, seed: int) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(SCOPES[scope], generator=g, dtype=torch.float64)
+
+
+factor = st.one_of(st.sampled_from(list(SCOPES)), st.floats(-2, 2, allow_nan=False))
+
+
+@settings(max_examples=200, deadline=None)
+@given(factors=st.lists(factor, min_size=2, max_size=5), target=st.sampled_from(list(SCOPES)), sign=st.sampled_from([1.0, -1.0]),
+       seed=st.integers(0, 10_000))
+def test_sum_prod_and_acc_prod_equal_the_plain_reduction(factors, target, sign, seed) -> None:
+    fs = [_tensor(f, seed + i) if isinstance(f, str) else f for i, f in enumerate(factors)]
+    if not any(isinstance(f, torch.Tensor) for f in fs):
+        fs.append(_tensor("synapse", seed))
+    full = torch.broadcast_shapes(*(f.shape for f in fs if isinstance(f, torch.Tensor)))
+    shape = torch.Size(SCOPES[target])
+    try:  # the target must be reachable by summing the product
+        torch.broadcast_shapes(full, shape)
+        if len(shape) > len(full) or any(s not in (1, n) for s, n in zip(shape[::-1], full[::-1])):
+            return
+    except RuntimeError:
+        return
+    plain = rt.sum_to(functools.reduce(operator.mul, fs), shape)
+    torch.testing.assert_close(rt.sum_prod(shape, *fs), plain, rtol=1e-12, atol=1e-12)
+    acc = _tensor(target, seed + 99)
+    torch.testing.assert_close(rt.acc_prod(acc, sign, shape, *fs), acc + sign * plain, rtol=1e-12, atol=1e-12)
