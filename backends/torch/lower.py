@@ -485,10 +485,52 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "state": list(e.rule.state),
         "modulators": [mangle(m) for m in e.rule.modulators],
         "params": [mangle(p) for p in e.rule.params if p not in consts],
-        "forward": [{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in prog.forward],
+        "forward": [{"target": a.target if "__" in a.target else mangle(a.target), "code": _sum_of_products(pr, a.expr)}
+                    for a in prog.forward],
         "final": [prog.final[v] for v in e.rule.state] + [prog.weight],
         "equations": [q.eq.text for q in e.rule.update],
     }
+
+
+def _monomials(node: Any) -> list[tuple[float, list[Any]]] | None:
+    """``node`` as a sum of signed products, distributing products over sums one level deep:
+    ``a + c * (x - y)`` -> [(1, [a]), (1, [c, x]), (-1, [c, y])]. None when that does not apply (a product of two
+    sums, or a single term)."""
+    from snnspec.expr.nodes import Binary, Unary
+
+    def terms(n: Any, sign: float) -> list[tuple[float, list[Any]]]:
+        if isinstance(n, Binary) and n.op in "+-" and len(n.op) == 1:
+            return terms(n.left, sign) + terms(n.right, sign if n.op == "+" else -sign)
+        if isinstance(n, Unary) and n.op == "-":
+            return terms(n.operand, -sign)
+        if isinstance(n, Binary) and n.op == "*":
+            parts = [terms(f, 1.0) for f in _factors(n)]
+            sums = [p for p in parts if len(p) > 1]
+            if len(sums) > 1:
+                return [(sign, [n])]
+            fixed = [f for p in parts if len(p) == 1 for f in p[0][1]]
+            coef = sign
+            for p in parts:
+                if len(p) == 1:
+                    coef *= p[0][0]
+            if not sums:
+                return [(coef, fixed)]
+            return [(coef * sg, fixed + fs) for sg, fs in sums[0]]
+        return [(sign, [n])]
+
+    out = terms(node, 1.0)
+    return out if len(out) >= 2 else None
+
+
+def _sum_of_products(pr: "TorchPrinter", node: Any) -> str:
+    """A rule's update as ``rt.add_prods``: each product added with one ``addcmul`` over the largest operand, in
+    one buffer (``dW + c * (m+ E+ + m- E-)``: two passes over the synapse tensors instead of five)."""
+    from snnspec.expr.nodes import Num
+
+    monos = _monomials(node)
+    if monos is None or not any(sum(not isinstance(f, Num) for f in fs) >= 2 for _, fs in monos):
+        return pr(node)
+    return "rt.add_prods(" + ", ".join("(" + ", ".join([repr(float(sg))] + [pr.top(f) for f in fs]) + ",)" for sg, fs in monos) + ")"
 
 
 def _factors(node: Any) -> list[Any]:

@@ -202,6 +202,42 @@ def acc_prod(acc: Tensor, sign: float, shape: torch.Size, *factors: Any) -> Tens
     return torch.add(acc, sum_prod(shape, *factors), alpha=sign)
 
 
+def add_prods(*monomials: tuple[Any, ...]) -> Any:
+    """``Σ sign · f1 · f2 · ...`` over the monomials ``(sign, f1, f2, ...)`` (a rule's update): each product is one
+    ``addcmul`` of its largest tensor with the product of the others, accumulated in one buffer."""
+    acc: Any = None
+    owned = False  # acc is a buffer made here (safe to update in place), not one of the operands
+    const = 0.0
+    for sign, *fs in monomials:
+        num, ts = float(sign), []
+        for f in fs:
+            if isinstance(f, Tensor):
+                ts.append(f)
+            else:
+                num *= float(f)
+        if not ts:
+            const += num
+            continue
+        big = max(ts, key=lambda t: t.numel())
+        rest = [t for t in ts if t is not big]
+        small: Any = None if not rest else rest[0] if len(rest) == 1 else _product(rest)
+        if acc is None:
+            acc = big if small is None else big * small
+            owned = small is not None
+            if num != 1.0:
+                acc, owned = (acc.mul_(num) if owned else acc * num), True
+            continue
+        shape = torch.broadcast_shapes(acc.shape, big.shape, *(() if small is None else (small.shape,)))
+        if owned and shape == acc.shape:
+            acc = acc.add_(big, alpha=num) if small is None else acc.addcmul_(big, small, value=num)
+        else:
+            acc = torch.add(acc, big, alpha=num) if small is None else torch.addcmul(acc, big, small, value=num)
+            owned = True
+    if acc is None:
+        return const
+    return acc + const if const else acc
+
+
 ACTIVATIONS = {
     "identity": nn.Identity,
     "relu": nn.ReLU,
