@@ -497,11 +497,15 @@ class Runtime(nn.Module):
             elif self.checkpoint_steps:
                 seg = self.checkpoint_steps
 
+        # per-step views of every window, formed once: autograd then gathers their gradients in one node at the
+        # end, where indexing each step (a select) would fill a zero window-sized gradient per use per step
+        steps = tuple(w.unbind(0) for w in win)
+
         def segment(k0: int, k1: int, *flat: Tensor):
             c = flat
             outs: list[list[Tensor]] = []
             for k in range(k0, k1):
-                c, o = body(k, c, win)
+                c, o = body(k, c, steps)
                 outs.append(o)
             stacked = [torch.stack(col) for col in zip(*outs)] if outs and outs[0] else []
             return (*c, *stacked)
