@@ -104,6 +104,7 @@ class Result:
     rates: list[float] | None = None  # spike rate of h1, h2, h3 in that forward
     note: str = ""
     copied: bool = False  # snnspec only: whether the shared weights went into its projections
+    synapses: int = 0  # plastic only: plastic synapses per sample
     iteration: Callable[[], None] | None = None  # one forward + backward, ready to time
 
     @property
@@ -280,10 +281,31 @@ def bench_snnspec(args, x, target, weights) -> Result:
     return res
 
 
+# Minimal memory traffic of one step of the plastic projection, in synapse-tensor passes [B, pre, post] (fp32):
+# forward reads and writes E+, E-, dW (6) and the current reads dW (1); backward reads the saved E+, E- (2),
+# reads and writes the bars of E+, E-, dW (6) and adds the current's outer product into dW's bar (2).
+PLASTIC_PASSES_PER_STEP = 17
+
+
+def memory_bandwidth_gbs(device: str, mib: int = 64, runs: int = 20) -> float | None:
+    """Streaming bandwidth of `c = a + b` on mib-MiB float32 arrays (larger than the caches), GB/s; CPU only."""
+    if device != "cpu":
+        return None
+    n = (mib << 20) // 4
+    a, b, c = torch.rand(n), torch.rand(n), torch.empty(n)
+    times = []
+    for _ in range(runs + 3):
+        t0 = time.perf_counter()
+        torch.add(a, b, out=c)
+        times.append(time.perf_counter() - t0)
+    return 3 * n * 4 / statistics.median(times[3:]) / 1e9
+
+
 def bench_plastic(args, x, target, weights) -> Result:
     res = Result("plastic", note=f"{PLASTIC_SPEC.relative_to(ROOT)}, backend torch")
     model = load_snnspec(PLASTIC_SPEC, args.device)
     res.copied = copy_weights_into(model, weights)
+    res.synapses = int(model.META["synapse_elements"])
     res.note += "" if res.copied else " (its own weights: projections not found by shape)"
     forward = snnspec_forward(model, spec_inputs(model, PLASTIC_SPEC, x, args.seed), args.batch)
     res.iteration = fwd_bwd(model, forward, target, args.warmup)
@@ -515,6 +537,12 @@ def main() -> None:
         {"reason": "snnspec unavailable"} if results["plastic"].reason else measure_plastic_peak(args))
 
     ms = {name: (round(r.ms, 2) if r.ms is not None else None) for name, r in results.items()}
+    # what the plastic projection's minimal memory traffic alone costs at this machine's streaming bandwidth
+    bandwidth = memory_bandwidth_gbs(args.device)
+    floor_ms = None
+    if bandwidth and results["plastic"].iteration is not None and results["plastic"].synapses:
+        elements = args.batch * results["plastic"].synapses  # per-sample plastic synapses (128 x 64 in sma.yaml)
+        floor_ms = round(PLASTIC_PASSES_PER_STEP * elements * 4 * args.steps / (bandwidth * 1e9) * 1000, 1)
     summary = {
         "snnspec_ms": ms["snnspec"],
         "snntorch_ms": ms["snntorch"],
@@ -528,6 +556,8 @@ def main() -> None:
         "vs_norse": ratio(ms["norse"], ms["snnspec"]),
         "vs_floor": ratio(ms["snnspec"], ms["floor"]),
         "plastic_vs_nonplastic": ratio(ms["plastic"], ms["snnspec"]),
+        "memory_gbs": None if bandwidth is None else round(bandwidth, 1),
+        "plastic_traffic_floor_ms": floor_ms,
         "device": args.device,
         "batch": args.batch,
         "steps": args.steps,
@@ -561,6 +591,10 @@ def main() -> None:
     for key, goal in goals:
         value = summary[key]
         print(f"{key:22s} {('-' if value is None else f'{value:.3f}'):>8s}   goal {goal}")
+    if floor_ms is not None:
+        print(f"  (memory bandwidth {bandwidth:.1f} GB/s: the plastic projection's minimal traffic, "
+              f"{PLASTIC_PASSES_PER_STEP} synapse-tensor passes a step, alone takes {floor_ms:.1f} ms = "
+              f"{floor_ms / ms['snnspec']:.2f} x the non-plastic network)" if ms["snnspec"] else "")
     print(f"{'plastic_peak_mb':22s} {('-' if summary['plastic_peak_mb'] is None else summary['plastic_peak_mb']):>8}   "
           f"goal <= 4096 at batch 2048")
 
