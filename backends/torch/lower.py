@@ -239,6 +239,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "forward": fwd,
         "forward_window": fwin,
         "rolling": rolling,
+        "reads_input": bool(re.search(r"\bI_w\b", read_back + " ".join(c or "" for _, c in param_grads))),
         "uses_s_det": uses_s_det,
         "saved": saved,
         "partials": partials,
