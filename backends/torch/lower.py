@@ -716,9 +716,9 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         consts = constants_of(pop)
         params = ", ".join(f'P["{pop.name}__{p}"]' for p in pop.model.params if p not in consts)
         state = [f"{pop.name}__{v}" for v in pop.model.state]
-        if batched and stateless_changed(pop.model, consts) is not None:
+        changed = stateless_changed(pop.model, consts) if batched else None
+        if changed is not None:
             # no equation reads the state at the start of the step: the step itself, over the whole window
-            changed = stateless_changed(pop.model, consts)
             st_in = ", ".join(f'st["{s}"]' for s in state)
             finals = ", ".join(f"F_{s}" for s in state)
             lines = [f'Y_{pop.name}, {finals} = neuron_{model}_step({current}, tw.unsqueeze(-1), *self.sg("{pop.model.name}"), '
