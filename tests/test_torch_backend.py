@@ -294,3 +294,29 @@ def test_a_network_without_learnable_parameters(tmp_path: Path) -> None:
     assert out["s"].shape == (5, 2, 4)
     model.to(torch.float64)
     assert model.init_state(1)["p__v"].dtype == torch.float64
+
+
+def test_lif_window_kernel_budget() -> None:
+    """The generated LIF window keeps its per-step work to three kernels forward and one backward, no per-step
+    window slot for the state, and the zero-leak readout runs without a time loop (the speed of issue 3)."""
+    import inspect
+    import re
+
+    model = snnspec.load(SPECS / "sma_nonplastic.yaml")
+    mod = inspect.getmodule(type(model))
+    src = inspect.getsource(mod.neuron_lif_window)
+
+    def loop_body(code: str) -> list[str]:
+        m = re.search(r"for k in range\(T[^\n]*\n((?:            [^\n]*\n)+)", code)
+        assert m is not None
+        return [line.strip() for line in m.group(1).splitlines() if line.strip()]
+
+    fwd_src = src[: src.index("def backward")]
+    bwd_src = src[src.index("def backward"):]
+    kernels = [line for line in loop_body(fwd_src) if "torch." in line]
+    assert len(kernels) == 3, kernels
+    assert "v__0_S" in fwd_src and "v__0_W" not in fwd_src  # two rolling slots, not one per step
+    bwd_kernels = [line for line in loop_body(bwd_src) if "torch." in line or ".add_(" in line]
+    assert bwd_kernels == ["v__1_bar = g_I__k[k].add_(c_v__0, alpha=f_v__0)"], bwd_kernels
+    run_src = inspect.getsource(type(model)._run)
+    assert "neuron_li_step(I_joints, tw.unsqueeze(-1)" in run_src  # stateless readout: one call over the window
