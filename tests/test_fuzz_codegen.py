@@ -199,3 +199,46 @@ def test_rule_adjoint_equals_plain_autograd(spec: str, seed: int, tmp_path_facto
     torch.testing.assert_close(outs[0], outs[1])
     for name in grads[0]:
         torch.testing.assert_close(grads[0][name], grads[1][name], rtol=1e-9, atol=1e-10, msg=lambda m: f"{name}: {m}\n{spec}")
+
+
+def _native_used(model) -> bool:
+    import sys
+
+    mod = sys.modules[type(model).__module__]
+    kernels = [v for k, v in vars(mod).items() if k.startswith("NATIVE_")]
+    return bool(kernels) and all(k.lib() is not None for k in kernels)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(spec=neuron_specs(), seed=st.integers(0, 1000), smooth=st.booleans())
+def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path_factory, monkeypatch) -> None:
+    """The window loops as generated C (backends/torch/native.py) against the eager Torch loops: outputs,
+    final states and gradients (input and weights) equal to float64 rounding."""
+    spec = spec.replace("learnable: true", "learnable: false")  # native windows: no neuron parameter gradients
+    path: Path = tmp_path_factory.mktemp("native") / "fuzz.yaml"
+    path.write_text(spec)
+    model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)
+    if not _native_used(model):
+        pytest.skip("no C compiler: the native kernels are not built")
+    g = torch.Generator().manual_seed(seed)
+    T, B = 7, 3
+    X = torch.rand(T, B, 3, generator=g, dtype=torch.float64) * 2.0
+    w = torch.randn(T, B, 2, generator=g, dtype=torch.float64)
+    results = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model.zero_grad()
+        x = X.clone().requires_grad_(True)
+        out, st_end = model.run({"x": x}, model.init_state(B), outputs=("y", "p"))
+        (out["y"] * w).sum().backward()
+        grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+        results.append((out, st_end, x.grad.clone(), grads))
+    (o1, s1, gx1, gp1), (o0, s0, gx0, gp0) = results
+    for k in o0:
+        torch.testing.assert_close(o1[k], o0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"output {k}: {m}\n{spec}")
+    for k in s0:
+        torch.testing.assert_close(s1[k], s0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"state {k}: {m}\n{spec}")
+    torch.testing.assert_close(gx1, gx0, rtol=1e-10, atol=1e-12, msg=lambda m: f"input gradient: {m}\n{spec}")
+    assert gp1.keys() == gp0.keys()
+    for k in gp0:
+        torch.testing.assert_close(gp1[k], gp0[k], rtol=1e-10, atol=1e-12, msg=lambda m: f"{k}: {m}\n{spec}")

@@ -320,3 +320,16 @@ def test_lif_window_kernel_budget() -> None:
     assert bwd_kernels == ["v__1_bar = g_I__k[k].add_(c_v__0, alpha=f_v__0)"], bwd_kernels
     run_src = inspect.getsource(type(model)._run)
     assert "neuron_li_step(I_joints, tw.unsqueeze(-1)" in run_src  # stateless readout: one call over the window
+
+
+def test_native_kernels_fall_back_without_a_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No C compiler: one warning, then the eager loops, with the same results as SNNSPEC_NATIVE=0."""
+    monkeypatch.setenv("SNNSPEC_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    model = snnspec.load(SPECS / "sma_nonplastic.yaml", dtype=torch.float64)
+    x = {"obs": torch.randn(5, 2, 48, dtype=torch.float64), "privileged": torch.randn(5, 2, 4, dtype=torch.float64)}
+    with pytest.warns(UserWarning, match="native neuron kernels unavailable"):
+        out, _ = model.run(x, model.init_state(2), outputs=("action",))
+    monkeypatch.setenv("SNNSPEC_NATIVE", "0")
+    ref, _ = model.run(x, model.init_state(2), outputs=("action",))
+    torch.testing.assert_close(out["action"], ref["action"], rtol=0, atol=0)

@@ -221,6 +221,14 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
         param_grads.append((mangle(p), " + ".join(parts)))
     saved = sorted(n for n in saved_set if win(n) != "OUT")
+    # the same program as C for the CPU (native.py): when every learnable parameter's gradient is absent
+    from snnspec.backends.torch import native
+
+    source = None
+    if all(code is None for _, code in param_grads) and prog.out not in start:
+        info = {"start": start, "rolling": rolling, "saved": saved, "out": prog.out, "strict": strict, "params": prog.params,
+                "kept": plan.kept_bars, "arg_def": arg_def.expr if fused is not None and arg_def is not None else None}
+        source = native.window_source(f"neuron_{variant or model.name}", prog, info)
     uses_t = any("t" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind != "spike")
     return {
         "name": variant or model.name,
@@ -239,6 +247,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "forward": fwd,
         "forward_window": fwin,
         "rolling": rolling,
+        "native": source,
         "reads_input": bool(re.search(r"\bI_w\b", read_back + " ".join(c or "" for _, c in param_grads))),
         "uses_s_det": uses_s_det,
         "saved": saved,

@@ -1,0 +1,318 @@
+"""Native CPU kernels for neuron windows: the window's time loop as generated C, one pass over memory.
+
+On the CPU a neuron window in eager PyTorch costs one pass over ``[B, N]`` per operation per step (three
+forward, one backward for LIF) plus a few passes over the whole window for the partial derivatives. The same
+SSA program and adjoint plan the Torch templates print are printed here as C: for every neuron (element ``i``
+of ``[B, N]``) one loop over the T steps with the state in registers, reading the input current once and
+writing the spikes and the saved values once; the backward likewise, partial derivatives included.
+
+``window_source`` returns the C text (``None`` when a model uses something this printer does not know); the
+generated Torch module embeds it and :class:`Native` compiles it on first use with the system C compiler
+(``cc -O3 -march=native -fopenmp``), caches the library by a hash of the source and of this CPU's flags, and
+calls it through ``ctypes`` on contiguous float32/float64 CPU tensors. Without a compiler, on other devices
+or with ``SNNSPEC_NATIVE=0`` the eager loop runs instead (same results up to rounding).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+from typing import Any
+
+from snnspec.codegen import Printer
+
+KINDS = {"fast_sigmoid": 0, "superspike": 0, "atan": 1, "sigmoid": 2, "smooth": 3, "triangle": 4, "straight_through": 5}
+
+_HELPERS = r"""
+static inline REAL_T sgm_SFX(REAL_T x) { return x >= 0 ? 1 / (1 + exp(-x)) : exp(x) / (1 + exp(x)); }
+static inline REAL_T sign_SFX(REAL_T x) { return (REAL_T)((x > 0) - (x < 0)); }
+static inline REAL_T min_SFX(REAL_T a, REAL_T b) { return (a != a || b != b) ? a + b : (a < b ? a : b); }
+static inline REAL_T max_SFX(REAL_T a, REAL_T b) { return (a != a || b != b) ? a + b : (a > b ? a : b); }
+static inline REAL_T mod_SFX(REAL_T a, REAL_T b) { REAL_T r = fmod(a, b); return (r != 0 && ((r < 0) != (b < 0))) ? r + b : r; }
+static inline REAL_T surr_SFX(REAL_T x, int kind, REAL_T slope) {  /* the spike's pseudo-derivative */
+    REAL_T y;
+    switch (kind) {
+    case 0: y = slope * fabs(x) + 1; return 1 / (y * y);
+    case 1: y = (REAL_T)1.5707963267948966 * slope * x; return (slope / 2) / (1 + y * y);
+    case 2: case 3: y = sgm_SFX(slope * x); return slope * y * (1 - y);
+    case 4: y = 1 - slope * fabs(x); return (y > 0 ? y : 0) * slope;
+    default: return 1;
+    }
+}
+"""
+
+
+class CPrinter(Printer):
+    """Expressions as C on scalars of type ``real`` (names mapped by ``names``)."""
+
+    _FN = {"exp": "exp", "log": "log", "sqrt": "sqrt", "tanh": "tanh", "sigmoid": "sgm_SFX", "abs": "fabs", "sign": "sign_SFX"}
+
+    def __init__(self, names: dict[str, str]) -> None:
+        self.names = names
+
+    def num(self, v: float) -> str:
+        return f"((REAL_T){float(v)!r})"
+
+    def sym(self, name: str) -> str:
+        if name not in self.names:
+            raise KeyError(name)
+        return self.names[name]
+
+    def call(self, fn: str, args: list[str], nodes: tuple) -> str:
+        if fn == "__surrogate__":
+            return f"surr_SFX({args[0]}, kind, (REAL_T)slope)"
+        if fn in self._FN:
+            return f"{self._FN[fn]}({args[0]})"
+        if fn in ("min", "max"):
+            return f"{fn}_SFX({args[0]}, {args[1]})"
+        if fn == "clip":
+            return f"min_SFX(max_SFX({args[0]}, {args[1]}), {args[2]})"
+        if fn == "where":
+            return f"(({args[0]}) != 0 ? ({args[1]}) : ({args[2]}))"
+        raise KeyError(fn)
+
+    def binary(self, op: str, a: str, b: str) -> str:
+        if op == "**":
+            return f"pow({a}, {b})"
+        if op == "%":
+            return f"mod_SFX({a}, {b})"
+        return f"({a} {op} {b})"
+
+    def compare(self, op: str, a: str, b: str) -> str:
+        return f"(({a} {op} {b}) ? (REAL_T)1 : (REAL_T)0)"
+
+    def logic(self, op: str, a: str, b: str) -> str:
+        return f"((({a}) != 0 {'&&' if op == 'and' else '||'} ({b}) != 0) ? (REAL_T)1 : (REAL_T)0)"
+
+    def lnot(self, a: str) -> str:
+        return f"((({a}) == 0) ? (REAL_T)1 : (REAL_T)0)"
+
+
+def _names(prog: Any, params: list[str]) -> dict[str, str]:
+    names = {a.target: a.target for a in prog.forward}
+    names.update({v: v for v in prog.start.values()})
+    names.update({"I": "I_in", "t": "t_now", "s": "s_sp", "s_det": "s_sp", "arg": "arg_"})
+    names.update({p: f"P_{p}" for p in params})
+    names["s"] = "s_sp"
+    return names
+
+
+def window_source(name: str, prog: Any, info: dict[str, Any]) -> str | None:
+    """C source of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>`` for one neuron window, or None.
+
+    ``info``: start, rolling, saved (SSA names kept per step), out, strict, params (unmangled, not inlined),
+    reads_input, kept (bars kept per step), arg_def (the threshold argument's expression when it is not saved)."""
+    plan = prog.adjoint_plan
+    pr = CPrinter(_names(prog, info["params"]))
+    try:
+        body_f = _forward_body(prog, info, pr)
+        body_b = _backward_body(prog, plan, info, pr)
+    except KeyError:
+        return None
+    text = "#include <stdint.h>\n#include <tgmath.h>\n#define BLK 512\n"
+    for real, sfx in (("float", "f32"), ("double", "f64")):
+        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
+        text += _function(f"{name}_fwd_{sfx}", real, sfx, body_f)
+        text += _function(f"{name}_bwd_{sfx}", real, sfx, body_b)
+    return text
+
+
+def _function(fname: str, real: str, sfx: str, body: list[str]) -> str:
+    lines = [f"void {fname}(int64_t T, int64_t B, int64_t N, void **p, const int64_t *pn, int kind, double slope, int nt) {{",
+             "    const int64_t M = B * N;"]
+    lines += ["    " + b for b in body]
+    lines.append("}")
+    return "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
+
+
+def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
+    """Pointers: I, tw, starts..., params..., OUT, saved windows..., then per start its window [T+1, M]
+    (kept) or its final value [M] (rolling)."""
+    start, params, saved = info["start"], info["params"], info["saved"]
+    S, P = len(start), len(params)
+    L = ["const REAL_T *I_w = (const REAL_T *)p[0]; const REAL_T *tw = (const REAL_T *)p[1];"]
+    L += [f"const REAL_T *S{j} = (const REAL_T *)p[{2 + j}];" for j in range(S)]
+    L += [f"const REAL_T *Q{j} = (const REAL_T *)p[{2 + S + j}];" for j in range(P)]
+    L += [f"REAL_T *OUT = (REAL_T *)p[{2 + S + P}];"]
+    L += [f"REAL_T *W{j} = (REAL_T *)p[{3 + S + P + j}];" for j in range(len(saved))]
+    L += [f"REAL_T *F{j} = (REAL_T *)p[{3 + S + P + len(saved) + j}];" for j in range(S)]
+    finals = {prog.start[v]: prog.final[v] for v in prog.state}
+    # blocks of BLK neurons: the time loop outside, the neurons inside (vectorised), the state in a local array
+    L += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t i0 = 0; i0 < M; i0 += BLK) {",
+          "    const int64_t i1 = i0 + BLK < M ? i0 + BLK : M;"]
+    L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
+    L += ["    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        R{j}[i - i0] = S{j}[i];" for j in range(S)]
+    L += [f"        F{j}[i] = S{j}[i];" for j, v in enumerate(start) if v not in info["rolling"]]
+    L += ["    }", "    for (int64_t k = 0; k < T; k++) {", "        for (int64_t i = i0; i < i1; i++) {",
+          "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
+    L += [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
+    L += [f"            const REAL_T {v} = R{j}[i - i0];" for j, v in enumerate(start)]
+    L += ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
+          "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"]
+    spike_kind = "s_sp = kind == 3 ? sgm_SFX((REAL_T)slope * arg_) : ({cmp} ? (REAL_T)1 : (REAL_T)0);"
+    for a in prog.forward:
+        if a.kind == "spike":
+            cmp = "arg_ > 0" if info["strict"] else "arg_ >= 0"
+            L.append("            const REAL_T " + spike_kind.format(cmp=cmp))
+            continue
+        L.append(f"            const REAL_T {pr.sym(a.target)} = {pr.top(a.expr)};")
+    L.append(f"            OUT[k * M + i] = {pr.sym(prog.out)};")
+    L += [f"            W{j}[k * M + i] = {pr.sym(x)};" for j, x in enumerate(saved)]
+    L += [f"            F{j}[(k + 1) * M + i] = {pr.sym(finals[v])};" for j, v in enumerate(start) if v not in info["rolling"]]
+    L += [f"            R{j}[i - i0] = {pr.sym(finals[v])};" for j, v in enumerate(start)]
+    L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        F{j}[i] = R{j}[i - i0];" for j, v in enumerate(start) if v in info["rolling"]]
+    L += ["    }", "}"]
+    return L
+
+
+def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
+    """Pointers: g_out, tw, OUT, I (or null), saved windows..., kept start windows..., params..., incoming bars of
+    the final states (or null)..., then g_I, kept bars [T, M]..., bars of the initial states [M]..."""
+    start, params, saved, kept = info["start"], info["params"], info["saved"], info["kept"]
+    kept_starts = [v for v in start if v not in info["rolling"]]
+    S, P, W, K = len(start), len(params), len(saved), len(kept)
+    o = 4 + W + len(kept_starts) + P + S
+    L = ["const REAL_T *G = (const REAL_T *)p[0]; const REAL_T *tw = (const REAL_T *)p[1];",
+         "const REAL_T *OUT = (const REAL_T *)p[2]; const REAL_T *I_w = (const REAL_T *)p[3];"]
+    L += [f"const REAL_T *W{j} = (const REAL_T *)p[{4 + j}];" for j in range(W)]
+    L += [f"const REAL_T *SW{j} = (const REAL_T *)p[{4 + W + j}];" for j in range(len(kept_starts))]
+    L += [f"const REAL_T *Q{j} = (const REAL_T *)p[{4 + W + len(kept_starts) + j}];" for j in range(P)]
+    L += [f"const REAL_T *GS{j} = (const REAL_T *)p[{4 + W + len(kept_starts) + P + j}];" for j in range(S)]
+    L += [f"REAL_T *GI = (REAL_T *)p[{o}];"]
+    L += [f"REAL_T *KB{j} = (REAL_T *)p[{o + 1 + j}];" for j in range(K)]
+    L += [f"REAL_T *BS{j} = (REAL_T *)p[{o + 1 + K + j}];" for j in range(S)]
+    L += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t i0 = 0; i0 < M; i0 += BLK) {",
+          "    const int64_t i1 = i0 + BLK < M ? i0 + BLK : M;"]
+    L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
+    L += ["    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        R{j}[i - i0] = GS{j} ? GS{j}[i] : 0;" for j in range(S)]
+    L += ["    }", "    for (int64_t k = T - 1; k >= 0; k--) {", "        for (int64_t i = i0; i < i1; i++) {",
+          "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
+    L += [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
+    L += [f"            const REAL_T b_{v} = R{j}[i - i0];" for j, v in enumerate(start)]
+    L += ["            const REAL_T I_in = I_w ? I_w[k * M + i] : 0; (void)I_in;",
+          "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"]
+    if info["out"] == "s":
+        L.append("            const REAL_T s_sp = OUT[k * M + i]; (void)s_sp;")
+    L += [f"            const REAL_T {pr.sym(x)} = W{j}[k * M + i]; (void){pr.sym(x)};" for j, x in enumerate(saved)]
+    L += [f"            const REAL_T {v} = SW{j}[k * M + i]; (void){v};" for j, v in enumerate(kept_starts)]
+    if info.get("arg_def") is not None:
+        L.append(f"            const REAL_T arg_ = {pr.top(info['arg_def'])}; (void)arg_;")
+    if info["out"] != "s" and info["out"] not in saved:  # the output window holds it
+        L.append(f"            const REAL_T {pr.sym(info['out'])} = OUT[k * M + i]; (void){pr.sym(info['out'])};")
+    for dname, expr, _ in plan.partials:
+        L.append(f"            const REAL_T {dname} = {pr.top(expr)}; (void){dname};")
+    seed_code = {"g_out[k]": "G[k * M + i]", **{f"b_{v}": f"b_{v}" for v in start}}
+    new_b = []
+    for x, seeds, terms in plan.chain:
+        parts = [seed_code[sd] for sd in seeds] + [f"{c}_bar" if d is None else f"{c}_bar * {d}" for c, d, _ in terms]
+        code = " + ".join(parts) or "(REAL_T)0"
+        if x in start:
+            L.append(f"            const REAL_T nb_{x} = {code};")
+            new_b.append(x)
+        elif x == "I":
+            L.append(f"            GI[k * M + i] = {code};")
+        else:
+            L.append(f"            const REAL_T {x}_bar = {code};")
+    if "I" not in {x for x, _, _ in plan.chain}:
+        L.append("            GI[k * M + i] = 0;")
+    L += [f"            KB{j}[k * M + i] = {c}_bar;" for j, c in enumerate(kept)]
+    L += [f"            R{j}[i - i0] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for j, v in enumerate(start)]
+    L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        BS{j}[i] = R{j}[i - i0];" for j in range(S)]
+    L += ["    }", "}"]
+    return L
+
+
+# --------------------------------------------------------------------------------------------- runtime
+def _cpu_key() -> str:
+    try:
+        flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags"))
+    except (OSError, StopIteration):
+        flags = ""
+    import platform
+
+    return hashlib.sha256((platform.machine() + flags).encode()).hexdigest()[:12]
+
+
+class Native:
+    """A generated C source, compiled on first use; ``ok(*tensors)`` says whether it may run on them."""
+
+    _lock = threading.Lock()
+
+    def __init__(self, source: str | None) -> None:
+        self.source = source
+        self._lib: Any = None
+        self._failed = source is None
+
+    def enabled(self) -> bool:
+        return not self._failed and os.environ.get("SNNSPEC_NATIVE", "1").strip().lower() not in ("0", "false", "no", "off")
+
+    def ok(self, *tensors: Any) -> bool:
+        import torch
+
+        if not self.enabled():
+            return False
+        ts = [t for t in tensors if t is not None]
+        dtype = ts[0].dtype
+        return dtype in (torch.float32, torch.float64) and all(
+            t.device.type == "cpu" and t.dtype == dtype and t.is_contiguous() for t in ts) and self.lib() is not None
+
+    def lib(self) -> Any:
+        if self._lib is not None or self._failed:
+            return self._lib
+        with self._lock:
+            if self._lib is None and not self._failed:
+                try:
+                    self._lib = _build(self.source or "")
+                except (OSError, subprocess.SubprocessError) as e:  # no compiler, or it refused: eager loops
+                    self._failed = True
+                    import warnings
+
+                    warnings.warn(f"snnspec: native neuron kernels unavailable ({e}); using the eager loops", stacklevel=3)
+        return self._lib
+
+    def call(self, fname: str, dtype: Any, T: int, B: int, N: int, ptrs: list[Any], pn: list[int], kind: str, slope: float) -> None:
+        import torch
+
+        fn = getattr(self._lib, f"{fname}_{'f32' if dtype == torch.float32 else 'f64'}")
+        arr = (ctypes.c_void_p * len(ptrs))(*[None if t is None else t.data_ptr() for t in ptrs])
+        pns = (ctypes.c_int64 * max(1, len(pn)))(*pn)
+        fn(ctypes.c_int64(T), ctypes.c_int64(B), ctypes.c_int64(N), arr, pns, ctypes.c_int(KINDS.get(kind, 0)),
+           ctypes.c_double(slope), ctypes.c_int(torch.get_num_threads()))
+
+
+def _build(source: str) -> Any:
+    from snnspec.api import cache_dir
+
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise OSError("no C compiler (cc) on PATH")
+    digest = hashlib.sha256((source + _cpu_key()).encode()).hexdigest()[:16]
+    folder = cache_dir() / "native"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        folder = Path(tempfile.gettempdir()) / "snnspec-cache" / "native"
+        folder.mkdir(parents=True, exist_ok=True)
+    so = folder / f"window_{digest}.so"
+    if not so.exists():
+        src = folder / f"window_{digest}.c"
+        src.write_text(source)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".so-", suffix=".so")
+        os.close(fd)
+        cmd = [cc, "-O3", "-march=native", "-fopenmp", "-fPIC", "-shared", "-o", tmp, str(src), "-lm"]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        if r.returncode != 0:
+            os.unlink(tmp)
+            raise OSError(f"{' '.join(cmd)} failed: {r.stderr.strip()[-400:]}")
+        os.replace(tmp, so)
+    return ctypes.CDLL(str(so))
