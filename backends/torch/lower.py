@@ -479,7 +479,25 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
             grads_plain.append(f"rt.sum_to({pr.sym(x)}_bar, {pr.sym(x)}.shape)")
         else:
             grads_plain.append("None")
+    # the forward step as C for the CPU (native.py): scopes of every input over (b, i, j)
+    from snnspec.backends.torch import native
+
+    scopes = {v: native.SCOPE_INDEX[e.rule.state[v.removesuffix("__0")].scope] for v in start[:-1]}
+    scopes.update({"dW__0": "bij", "W0": "ij", "s_pre": "bi", "s_post": "bj", "t": "b"})
+    scopes.update({m: native.SCOPE_INDEX[idx] for m, idx in e.rule.modulators.items()})
+    scopes.update({p: native.PARAM_INDEX[e.rule_params[p].scope] for p in params})
+    native_src = native.rule_forward_source(f"rule_{variant or e.rule.name}", prog, inputs, scopes, final)
+    out_scopes = []
+    if native_src is not None:
+        sc = {x: set(scopes[x]) for x in inputs}
+        for a in prog.forward:
+            sc[a.target] = set().union(*(sc[y.name] for y in a.expr.symbols()))
+        out_scopes = ["".join(sorted(sc[f])) for f in final]
     return {
+        "native": native_src,
+        "out_scopes": out_scopes,
+        "pre": e.pre,
+        "post": e.post,
         "grads_plain": grads_plain,
         "inputs": [pr.sym(x) for x in inputs],
         "n_inputs": len(inputs),

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -316,3 +317,97 @@ def _build(source: str) -> Any:
             raise OSError(f"{' '.join(cmd)} failed: {r.stderr.strip()[-400:]}")
         os.replace(tmp, so)
     return ctypes.CDLL(str(so))
+
+
+# ----------------------------------------------------------------------------------------------- rules
+SCOPE_INDEX = {"projection": "b", "pre": "bi", "post": "bj", "synapse": "bij"}  # batch-carrying values
+PARAM_INDEX = {"projection": "", "pre": "i", "post": "j", "synapse": "ij"}  # parameters: no batch index
+
+
+def _level(scope: frozenset[str]) -> str:
+    return "ij" if {"i", "j"} <= scope else "i" if "i" in scope else "j" if "j" in scope else "b"
+
+
+def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str]) -> str | None:
+    """C of ``<name>_fwd_<f32|f64>``: one step of a rule in one pass over the synapse tensors.
+
+    Loop nest: batch (parallel) > post-synaptic values (an array over j) > pre-synaptic values > synapse values
+    (vectorised over j); every SSA value is computed at the level of its scope, the union of its operands'.
+    Pointers: the inputs in ``inputs`` order, then the outputs (``finals``); ``st``: per pointer its strides
+    over (b, i, j), 0 where it does not vary."""
+    scope: dict[str, frozenset[str]] = {x: frozenset(scopes[x]) for x in inputs}
+    for a in prog.forward:
+        scope[a.target] = frozenset().union(*(scope[s.name] for s in a.expr.symbols())) if a.expr.symbols() else frozenset()
+    if any("b" not in scope[f] for f in finals):
+        return None  # an output without a batch index: leave it to the eager kernel
+    names = {x: f"x_{k}" for k, x in enumerate(list(inputs) + [a.target for a in prog.forward])}
+    pr = CPrinter(names)
+    idx = lambda ptr, sc: " + ".join([f"b * st[{3 * ptr}]"] * ("b" in sc) + [f"i * st[{3 * ptr + 1}]"] * ("i" in sc)
+                                     + [f"j * st[{3 * ptr + 2}]"] * ("j" in sc)) or "0"
+    levels: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
+    for k, x in enumerate(inputs):
+        levels[_level(scope[x])].append(f"const REAL_T {names[x]} = ((const REAL_T *)p[{k}])[{idx(k, scope[x])}];")
+    try:
+        for a in prog.forward:
+            levels[_level(scope[a.target])].append(f"const REAL_T {names[a.target]} = {pr.top(a.expr)};")
+    except KeyError:
+        return None
+    n_in = len(inputs)
+    writes = {lv: [] for lv in levels}
+    for k, f in enumerate(finals):
+        writes[_level(scope[f])].append(f"((REAL_T *)p[{n_in + k}])[{idx(n_in + k, scope[f])}] = {names[f]};")
+    # values of the j level are needed inside the i loop: kept in arrays over j
+    jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
+    body = ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t b = 0; b < B; b++) {"]
+    body += ["    " + ln for ln in levels["b"]]
+    body += [f"    REAL_T *A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals]
+    body += ["    for (int64_t j = 0; j < Q; j++) {"] + ["        " + ln for ln in levels["j"]]
+    body += [f"        A_{v}[j] = {v};" for v in jvals] + ["        " + w for w in writes["j"]] + ["    }"]
+    body += ["    for (int64_t i = 0; i < P; i++) {"] + ["        " + ln for ln in levels["i"]] + ["        " + w for w in writes["i"]]
+    body += ["        for (int64_t j = 0; j < Q; j++) {"] + [f"            const REAL_T {v}_j = A_{v}[j];" for v in jvals]
+    inner = levels["ij"] + writes["ij"]
+    for v in jvals:  # inside the innermost loop the j-level values come from their arrays
+        inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
+    body += ["            " + ln for ln in inner] + ["        }", "    }"] + ["    " + w for w in writes["b"]] + ["}"]
+    text = "#include <stdint.h>\n#include <tgmath.h>\n"
+    for real, sfx in (("float", "f32"), ("double", "f64")):
+        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
+        lines = [f"void {name}_fwd_{sfx}(int64_t B, int64_t P, int64_t Q, void **p, const int64_t *st, int nt) {{"]
+        lines += ["    " + ln for ln in body] + ["}"]
+        text += "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
+    return text
+
+
+def strides_bij(t: Any, has_batch: bool) -> tuple[int, int, int]:
+    """Strides of ``t`` over (b, i, j) as the rules broadcast it ([B, pre, post], or [pre, post] without batch)."""
+    shape, stride = list(t.shape), list(t.stride())
+    while len(shape) < 3:
+        shape.insert(0, 1)
+        stride.insert(0, 0)
+    return tuple(0 if n == 1 else s for n, s in zip(shape[-3:], stride[-3:]))  # type: ignore[return-value]
+
+
+class NativeRule(Native):
+    """A rule step's forward in C: ``forward(inputs, out_shapes)`` allocates the outputs and runs the kernel."""
+
+    def forward(self, fname: str, B: int, P: int, Q: int, inputs: list[Any], out_scopes: list[str]) -> list[Any]:
+        import torch
+
+        like = inputs[0]
+        outs = [like.new_empty(((B,) if "b" in sc else ()) + (P if "i" in sc else 1, Q if "j" in sc else 1)) for sc in out_scopes]
+        ptrs = list(inputs) + outs
+        st = [s for t in ptrs for s in strides_bij(t, True)]
+        fn = getattr(self._lib, f"{fname}_fwd_{'f32' if like.dtype == torch.float32 else 'f64'}")
+        arr = (ctypes.c_void_p * len(ptrs))(*[t.data_ptr() for t in ptrs])
+        sts = (ctypes.c_int64 * len(st))(*st)
+        fn(ctypes.c_int64(B), ctypes.c_int64(P), ctypes.c_int64(Q), arr, sts, ctypes.c_int(torch.get_num_threads()))
+        return outs
+
+    def ok_all(self, tensors: list[Any]) -> bool:
+        import torch
+
+        if not self.enabled() or any(not isinstance(t, torch.Tensor) for t in tensors):
+            return False
+        dtype = tensors[0].dtype
+        return dtype in (torch.float32, torch.float64) and all(
+            t.device.type == "cpu" and t.dtype == dtype for t in tensors) and self.lib() is not None
