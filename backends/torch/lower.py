@@ -486,7 +486,20 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     scopes.update({"dW__0": "bij", "W0": "ij", "s_pre": "bi", "s_post": "bj", "t": "b"})
     scopes.update({m: native.SCOPE_INDEX[idx] for m, idx in e.rule.modulators.items()})
     scopes.update({p: native.PARAM_INDEX[e.rule_params[p].scope] for p in params})
-    native_src = native.rule_forward_source(f"rule_{variant or e.rule.name}", prog, inputs, scopes, final)
+    rname = f"rule_{variant or e.rule.name}"
+    seeds = [f for f in final if f in live]
+    grad_inputs = [x for x in inputs if x in has_bar and x != "t"]
+    bwd_src = native.rule_backward_source(rname, prog, inputs, scopes, saved_outputs, recompute, lines, seeds, grad_inputs)
+    native_src = native.rule_source(native.rule_forward_source(rname, prog, inputs, scopes, final))
+    if native_src is not None and bwd_src is not None:
+        native_src += bwd_src
+    native_bwd = None if native_src is None or bwd_src is None else {
+        "b_from": inputs.index("s_pre"),
+        "seeds": [i for i, f in enumerate(final) if f in live],
+        "seed_like": [inputs.index(start[i]) for i, f in enumerate(final) if f in live],
+        "grad_of": [inputs.index(x) for x in grad_inputs],
+        "zeroed": ["b" not in scopes[x] for x in grad_inputs],
+    }
     out_scopes = []
     if native_src is not None:
         sc = {x: set(scopes[x]) for x in inputs}
@@ -495,6 +508,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         out_scopes = ["".join(sorted(sc[f])) for f in final]
     return {
         "native": native_src,
+        "native_bwd": native_bwd,
         "out_scopes": out_scopes,
         "pre": e.pre,
         "post": e.post,

@@ -310,7 +310,9 @@ def _build(source: str) -> Any:
         src.write_text(source)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".so-", suffix=".so")
         os.close(fd)
-        cmd = [cc, "-O3", "-march=native", "-fopenmp", "-fPIC", "-shared", "-o", tmp, str(src), "-lm"]
+        # reassociation lets the reductions over a loop (the bars of pre/post-synaptic values) vectorise
+        cmd = [cc, "-O3", "-march=native", "-fopenmp", "-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math",
+               "-fPIC", "-shared", "-o", tmp, str(src), "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if r.returncode != 0:
             os.unlink(tmp)
@@ -329,7 +331,7 @@ def _level(scope: frozenset[str]) -> str:
 
 
 def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str]) -> str | None:
-    """C of ``<name>_fwd_<f32|f64>``: one step of a rule in one pass over the synapse tensors.
+    """C functions ``<name>_fwd_<f32|f64>`` (see ``rule_source``): one step of a rule in one pass over the synapse tensors.
 
     Loop nest: batch (parallel) > post-synaptic values (an array over j) > pre-synaptic values > synapse values
     (vectorised over j); every SSA value is computed at the level of its scope, the union of its operands'.
@@ -343,10 +345,10 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     names = {x: f"x_{k}" for k, x in enumerate(list(inputs) + [a.target for a in prog.forward])}
     pr = CPrinter(names)
     idx = lambda ptr, sc: " + ".join([f"b * st[{3 * ptr}]"] * ("b" in sc) + [f"i * st[{3 * ptr + 1}]"] * ("i" in sc)
-                                     + [f"j * st[{3 * ptr + 2}]"] * ("j" in sc)) or "0"
+                                     + ["j"] * ("j" in sc)) or "0"  # j: unit stride (checked by the caller)
     levels: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
     for k, x in enumerate(inputs):
-        levels[_level(scope[x])].append(f"const REAL_T {names[x]} = ((const REAL_T *)p[{k}])[{idx(k, scope[x])}];")
+        levels[_level(scope[x])].append(f"const REAL_T {names[x]} = P{k}[{idx(k, scope[x])}];")
     try:
         for a in prog.forward:
             levels[_level(scope[a.target])].append(f"const REAL_T {names[a.target]} = {pr.top(a.expr)};")
@@ -355,12 +357,14 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     n_in = len(inputs)
     writes = {lv: [] for lv in levels}
     for k, f in enumerate(finals):
-        writes[_level(scope[f])].append(f"((REAL_T *)p[{n_in + k}])[{idx(n_in + k, scope[f])}] = {names[f]};")
+        writes[_level(scope[f])].append(f"P{n_in + k}[{idx(n_in + k, scope[f])}] = {names[f]};")
     # values of the j level are needed inside the i loop: kept in arrays over j
     jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
-    body = ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t b = 0; b < B; b++) {"]
+    n_ptr = n_in + len(finals)
+    body = [f"REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t b = 0; b < B; b++) {"]
     body += ["    " + ln for ln in levels["b"]]
-    body += [f"    REAL_T *A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals]
+    body += [f"    REAL_T *restrict A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals]
     body += ["    for (int64_t j = 0; j < Q; j++) {"] + ["        " + ln for ln in levels["j"]]
     body += [f"        A_{v}[j] = {v};" for v in jvals] + ["        " + w for w in writes["j"]] + ["    }"]
     body += ["    for (int64_t i = 0; i < P; i++) {"] + ["        " + ln for ln in levels["i"]] + ["        " + w for w in writes["i"]]
@@ -369,13 +373,27 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     for v in jvals:  # inside the innermost loop the j-level values come from their arrays
         inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
     body += ["            " + ln for ln in inner] + ["        }", "    }"] + ["    " + w for w in writes["b"]] + ["}"]
-    text = "#include <stdint.h>\n#include <tgmath.h>\n"
+    return _rule_functions(f"{name}_fwd", body)
+
+
+def _rule_functions(fname: str, body: list[str]) -> str:
+    """The function twice, float and double; ``rule_source`` puts the helpers in front."""
+    text = ""
     for real, sfx in (("float", "f32"), ("double", "f64")):
-        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
-        lines = [f"void {name}_fwd_{sfx}(int64_t B, int64_t P, int64_t Q, void **p, const int64_t *st, int nt) {{"]
+        lines = [f"void {fname}_{sfx}(int64_t B, int64_t P, int64_t Q, void **p, const int64_t *st, int nt) {{"]
         lines += ["    " + ln for ln in body] + ["}"]
         text += "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
     return text
+
+
+def rule_source(*functions: str | None) -> str | None:
+    """One C translation unit: includes, the helpers for both scalar types, then ``functions``."""
+    if any(f is None for f in functions):
+        return None
+    text = "#include <stdint.h>\n#include <stdlib.h>\n#include <tgmath.h>\n"
+    for real, sfx in (("float", "f32"), ("double", "f64")):
+        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
+    return text + "".join(f for f in functions if f)
 
 
 def strides_bij(t: Any, has_batch: bool) -> tuple[int, int, int]:
@@ -387,6 +405,11 @@ def strides_bij(t: Any, has_batch: bool) -> tuple[int, int, int]:
     return tuple(0 if n == 1 else s for n, s in zip(shape[-3:], stride[-3:]))  # type: ignore[return-value]
 
 
+def _unit_j(t: Any) -> Any:
+    """``t`` with unit stride along the post-synaptic index (what the C kernels assume), copied only if needed."""
+    return t if t.dim() == 0 or t.shape[-1] == 1 or t.stride(-1) == 1 else t.contiguous()
+
+
 class NativeRule(Native):
     """A rule step's forward in C: ``forward(inputs, out_shapes)`` allocates the outputs and runs the kernel."""
 
@@ -394,6 +417,7 @@ class NativeRule(Native):
         import torch
 
         like = inputs[0]
+        inputs = [_unit_j(t) for t in inputs]
         outs = [like.new_empty(((B,) if "b" in sc else ()) + (P if "i" in sc else 1, Q if "j" in sc else 1)) for sc in out_scopes]
         ptrs = list(inputs) + outs
         st = [s for t in ptrs for s in strides_bij(t, True)]
@@ -403,6 +427,23 @@ class NativeRule(Native):
         fn(ctypes.c_int64(B), ctypes.c_int64(P), ctypes.c_int64(Q), arr, sts, ctypes.c_int(torch.get_num_threads()))
         return outs
 
+    def backward(self, fname: str, B: int, P: int, Q: int, saved: list[Any], seeds: list[Any], seed_like: list[int],
+                 grad_of: list[int], zeroed: list[bool]) -> list[Any]:
+        """Gradients of ``saved[k]`` for k in ``grad_of`` (``zeroed``: a parameter, summed over the batch)."""
+        import torch
+
+        like = saved[0]
+        saved = [_unit_j(t) for t in saved]
+        seeds = [torch.zeros_like(saved[k]) if t is None else _unit_j(t) for t, k in zip(seeds, seed_like)]
+        grads = [torch.zeros_like(saved[k]) if z else torch.empty_like(saved[k]) for k, z in zip(grad_of, zeroed)]
+        ptrs = list(saved) + list(seeds) + grads
+        st = [s for t in ptrs for s in strides_bij(t, True)]
+        fn = getattr(self._lib, f"{fname}_bwd_{'f32' if like.dtype == torch.float32 else 'f64'}")
+        arr = (ctypes.c_void_p * len(ptrs))(*[t.data_ptr() for t in ptrs])
+        sts = (ctypes.c_int64 * len(st))(*st)
+        fn(ctypes.c_int64(B), ctypes.c_int64(P), ctypes.c_int64(Q), arr, sts, ctypes.c_int(torch.get_num_threads()))
+        return grads
+
     def ok_all(self, tensors: list[Any]) -> bool:
         import torch
 
@@ -411,3 +452,99 @@ class NativeRule(Native):
         dtype = tensors[0].dtype
         return dtype in (torch.float32, torch.float64) and all(
             t.device.type == "cpu" and t.dtype == dtype for t in tensors) and self.lib() is not None
+
+
+def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str],
+                         recompute: list[Any], adjoint: list[Any], seeds: list[str], grads: list[str]) -> str | None:
+    """C of ``<name>_bwd_<f32|f64>``: the step's adjoint (the BarTerms of ``straight_adjoint``) in one pass.
+
+    Same loop nest as the forward; a bar lives at the level of its variable's scope (a scalar, an array over j,
+    or, for parameters, a per-thread buffer summed over the batch at the end) and every contribution is added
+    where its term's scope puts it, so the reductions of ``sum_to`` happen in the loops. Pointers: inputs,
+    saved outputs, seeds (bars of the finals, null for zero), then one gradient per name in ``grads``
+    (parameters' zeroed by the caller)."""
+    scope: dict[str, frozenset[str]] = {x: frozenset(scopes[x]) for x in inputs}
+    for a in prog.forward:
+        scope[a.target] = frozenset().union(*(scope[s.name] for s in a.expr.symbols())) if a.expr.symbols() else frozenset()
+    level = {x: _level(sc) for x, sc in scope.items()}
+    param = {x for x in inputs if "b" not in scope[x]}
+    bar_vars = list(dict.fromkeys([b.var for b in adjoint] + seeds + grads))
+    read_bars = {s.name[:-4] for b in adjoint for s in b.term.symbols() if s.name.endswith("_bar")}
+    if any("b" not in scope[v] for v in read_bars | set(seeds)):
+        return None
+    ids = {x: k for k, x in enumerate(list(dict.fromkeys(inputs + [a.target for a in prog.forward])))}
+    fwd_names = {x: f"x_{k}" for x, k in ids.items()}
+
+    def bar_ref(v: str) -> str:
+        g = f"g_{ids[v]}"
+        if v in param:
+            sc = scope[v]
+            ix = "i * Q + j" if {"i", "j"} <= sc else "i" if "i" in sc else "j" if "j" in sc else "0"
+            return f"L_{g}[{ix}]"
+        return f"A_{g}[j]" if level[v] == "j" else g
+
+    names = dict(fwd_names)
+    names.update({f"{v}_bar": bar_ref(v) for v in bar_vars})
+    pr = CPrinter(names)
+    n_in, n_so = len(inputs), len(saved_outputs)
+    ptr = {x: k for k, x in enumerate(inputs)}
+    ptr.update({x: n_in + k for k, x in enumerate(saved_outputs)})
+    seed_ptr = {x: n_in + n_so + k for k, x in enumerate(seeds)}
+    grad_ptr = {x: n_in + n_so + len(seeds) + k for k, x in enumerate(grads)}
+    idx = lambda p, sc: " + ".join([f"b * st[{3 * p}]"] * ("b" in sc) + [f"i * st[{3 * p + 1}]"] * ("i" in sc)
+                                   + ["j"] * ("j" in sc)) or "0"  # j: unit stride (checked by the caller)
+    L: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # loads and recomputed forward values
+    for x in list(inputs) + list(saved_outputs):
+        L[level[x]].append(f"const REAL_T {fwd_names[x]} = P{ptr[x]}[{idx(ptr[x], scope[x])}];")
+    try:
+        for a in recompute:
+            if a.target in ptr:  # a saved output (or input): loaded, not recomputed
+                continue
+            L[level[a.target]].append(f"const REAL_T {fwd_names[a.target]} = {pr.top(a.expr)};")
+        T: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # contributions
+        for bt in adjoint:
+            sc = frozenset().union(*(scope[s.name[:-4]] if s.name.endswith("_bar") else scope[s.name]
+                                     for s in bt.term.symbols()))
+            T[_level(sc | (scope[bt.var] - {"b"}))].append(f"{bar_ref(bt.var)} += {pr.top(bt.term)};")
+    except KeyError:
+        return None
+    init = {"b": [], "j": [], "i": [], "ij": []}
+    for v in bar_vars:
+        if v in param:
+            continue
+        seed = f"P{seed_ptr[v]}[{idx(seed_ptr[v], scope[v])}]" if v in seed_ptr else "(REAL_T)0"  # zeros, not null
+        init[level[v]].append(f"{bar_ref(v)} = {seed};" if level[v] == "j" else f"REAL_T {bar_ref(v)} = {seed};")
+    W: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
+    for v in grads:
+        if v not in param:
+            W[level[v]].append(f"P{grad_ptr[v]}[{idx(grad_ptr[v], scope[v])}] = {bar_ref(v)};")
+    jvals = [ln.split(" = ")[0].split()[-1] for ln in L["j"]]
+    jbars = [f"g_{ids[v]}" for v in bar_vars if v not in param and level[v] == "j"]
+    pbars = [v for v in bar_vars if v in param]
+
+    def psize(v: str) -> str:
+        sc = scope[v]
+        return "P * Q" if {"i", "j"} <= sc else "P" if "i" in sc else "Q" if "j" in sc else "1"
+
+    n_ptr = n_in + n_so + len(seeds) + len(grads)
+    body = [f"REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += ["#pragma omp parallel num_threads(nt)", "{"]
+    body += [f"    REAL_T *L_g_{ids[v]} = (REAL_T *)calloc({psize(v)}, sizeof(REAL_T));" for v in pbars]
+    body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
+    body += ["        " + ln for ln in L["b"] + init["b"]]
+    body += [f"        REAL_T *restrict A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals + jbars]
+    body += ["        for (int64_t j = 0; j < Q; j++) {"] + ["            " + ln for ln in L["j"]]
+    body += [f"            A_{v}[j] = {v};" for v in jvals] + ["            " + ln for ln in init["j"]] + ["        }"]
+    body += ["        for (int64_t i = 0; i < P; i++) {"] + ["            " + ln for ln in L["i"] + init["i"]]
+    body += ["            for (int64_t j = 0; j < Q; j++) {"] + [f"                const REAL_T {v} = A_{v}[j];" for v in jvals]
+    body += ["                " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
+    body += ["            }"] + ["            " + ln for ln in T["i"] + W["i"]] + ["        }"]
+    body += ["        for (int64_t j = 0; j < Q; j++) {"] + [f"            const REAL_T {v} = A_{v}[j];" for v in jvals]
+    body += ["            " + ln for ln in T["j"] + W["j"]] + ["        }"]
+    body += ["        " + ln for ln in T["b"] + W["b"]] + ["    }"]
+    for v in pbars:
+        body += ["    #pragma omp critical", "    {", f"        REAL_T *out = P{grad_ptr[v]};",
+                 f"        for (int64_t q = 0; q < {psize(v)}; q++) out[q] += L_g_{ids[v]}[q];", "    }",
+                 f"    free(L_g_{ids[v]});"]
+    body += ["}"]
+    return _rule_functions(f"{name}_bwd", body)
