@@ -489,6 +489,17 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     rname = f"rule_{variant or e.rule.name}"
     seeds = [f for f in final if f in live]
     grad_inputs = [x for x in inputs if x in has_bar and x != "t"]
+    # a gradient that is one seed passed straight through (dW__0's = dW__1's): handed back, not copied
+    from snnspec.expr.nodes import Sym as _Sym
+
+    passthrough = {}
+    for x in grad_inputs:
+        terms = [b.term for b in lines if b.var == x]
+        if (len(terms) == 1 and isinstance(terms[0], _Sym) and terms[0].name.endswith("_bar")
+                and terms[0].name[:-4] in final and terms[0].name[:-4] in live and x not in final
+                and scopes.get(x) == scopes.get(start[final.index(terms[0].name[:-4])])):
+            passthrough[x] = final.index(terms[0].name[:-4])
+    grad_inputs = [x for x in grad_inputs if x not in passthrough]
     bwd_src = native.rule_backward_source(rname, prog, inputs, scopes, saved_outputs, recompute, lines, seeds, grad_inputs)
     native_src = native.rule_source(native.rule_forward_source(rname, prog, inputs, scopes, final))
     if native_src is not None and bwd_src is not None:
@@ -499,6 +510,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "seed_like": [inputs.index(start[i]) for i, f in enumerate(final) if f in live],
         "grad_of": [inputs.index(x) for x in grad_inputs],
         "zeroed": ["b" not in scopes[x] for x in grad_inputs],
+        "passthrough": [(inputs.index(x), i) for x, i in passthrough.items()],
     }
     out_scopes = []
     if native_src is not None:
