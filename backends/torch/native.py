@@ -36,7 +36,14 @@ static inline REAL_T sign_SFX(REAL_T x) { return (REAL_T)((x > 0) - (x < 0)); }
 static inline REAL_T min_SFX(REAL_T a, REAL_T b) { return (a != a || b != b) ? a + b : (a < b ? a : b); }
 static inline REAL_T max_SFX(REAL_T a, REAL_T b) { return (a != a || b != b) ? a + b : (a > b ? a : b); }
 static inline REAL_T mod_SFX(REAL_T a, REAL_T b) { REAL_T r = fmod(a, b); return (r != 0 && ((r < 0) != (b < 0))) ? r + b : r; }
-static inline REAL_T surr_SFX(REAL_T x, int kind, REAL_T slope) {  /* the spike's pseudo-derivative */
+/* the spike's pseudo-derivative, one function per kind (no branch in the vectorised loops) */
+static inline REAL_T surr0_SFX(REAL_T x, REAL_T slope) { REAL_T y = slope * fabs(x) + 1; return 1 / (y * y); }
+static inline REAL_T surr1_SFX(REAL_T x, REAL_T slope) { REAL_T y = (REAL_T)1.5707963267948966 * slope * x; return (slope / 2) / (1 + y * y); }
+static inline REAL_T surr2_SFX(REAL_T x, REAL_T slope) { REAL_T y = sgm_SFX(slope * x); return slope * y * (1 - y); }
+static inline REAL_T surr3_SFX(REAL_T x, REAL_T slope) { return surr2_SFX(x, slope); }
+static inline REAL_T surr4_SFX(REAL_T x, REAL_T slope) { REAL_T y = 1 - slope * fabs(x); return (y > 0 ? y : 0) * slope; }
+static inline REAL_T surr5_SFX(REAL_T x, REAL_T slope) { (void)x; (void)slope; return 1; }
+static inline REAL_T surr_SFX(REAL_T x, int kind, REAL_T slope) {
     REAL_T y;
     switch (kind) {
     case 0: y = slope * fabs(x) + 1; return 1 / (y * y);
@@ -67,7 +74,7 @@ class CPrinter(Printer):
 
     def call(self, fn: str, args: list[str], nodes: tuple) -> str:
         if fn == "__surrogate__":
-            return f"surr_SFX({args[0]}, kind, (REAL_T)slope)"
+            return f"SURRK_SFX({args[0]}, (REAL_T)slope)"
         if fn in self._FN:
             return f"{self._FN[fn]}({args[0]})"
         if fn in ("min", "max"):
@@ -199,7 +206,7 @@ def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> 
           "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
     L += [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
     L += [f"            const REAL_T b_{v} = R{j}[i - i0];" for j, v in enumerate(start)]
-    L += ["            const REAL_T I_in = I_w ? I_w[k * M + i] : 0; (void)I_in;",
+    L += ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
           "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"]
     if info["out"] == "s":
         L.append("            const REAL_T s_sp = OUT[k * M + i]; (void)s_sp;")
@@ -230,7 +237,17 @@ def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> 
     L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
     L += [f"        BS{j}[i] = R{j}[i - i0];" for j in range(S)]
     L += ["    }", "}"]
-    return L
+    return _per_kind(L)
+
+
+def _per_kind(lines: list[str]) -> list[str]:
+    """The loops once per surrogate kind (``SURRK`` -> ``surr<k>``), chosen by a switch outside them."""
+    if not any("SURRK_" in ln for ln in lines):
+        return lines
+    out = ["switch (kind) {"]
+    for k in range(6):
+        out += [f"case {k}: {{"] + ["    " + ln.replace("SURRK_", f"surr{k}_") for ln in lines] + ["    break;", "}"]
+    return out + ["default: break;", "}"]
 
 
 # --------------------------------------------------------------------------------------------- runtime
