@@ -378,8 +378,9 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     # values of the j level are needed inside the i loop: kept in arrays over j
     jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
     n_ptr = n_in + len(finals)
-    body = [f"REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
-    body += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t b = 0; b < B; b++) {"]
+    # the typed restrict pointers are declared inside the parallel loop: OpenMP's outlined body would lose them
+    body = ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t b = 0; b < B; b++) {"]
+    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
     body += ["    " + ln for ln in levels["b"]]
     body += [f"    REAL_T *restrict A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals]
     body += ["    for (int64_t j = 0; j < Q; j++) {"] + ["        " + ln for ln in levels["j"]]
@@ -544,9 +545,9 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
         return "P * Q" if {"i", "j"} <= sc else "P" if "i" in sc else "Q" if "j" in sc else "1"
 
     n_ptr = n_in + n_so + len(seeds) + len(grads)
-    body = [f"REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
-    body += ["#pragma omp parallel num_threads(nt)", "{"]
-    body += [f"    REAL_T *L_g_{ids[v]} = (REAL_T *)calloc({psize(v)}, sizeof(REAL_T));" for v in pbars]
+    body = ["#pragma omp parallel num_threads(nt)", "{"]
+    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += [f"    REAL_T *restrict L_g_{ids[v]} = (REAL_T *)calloc({psize(v)}, sizeof(REAL_T));" for v in pbars]
     body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
     body += ["        " + ln for ln in L["b"] + init["b"]]
     body += [f"        REAL_T *restrict A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals + jbars]
