@@ -386,7 +386,8 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     body += ["    for (int64_t j = 0; j < Q; j++) {"] + ["        " + ln for ln in levels["j"]]
     body += [f"        A_{v}[j] = {v};" for v in jvals] + ["        " + w for w in writes["j"]] + ["    }"]
     body += ["    for (int64_t i = 0; i < P; i++) {"] + ["        " + ln for ln in levels["i"]] + ["        " + w for w in writes["i"]]
-    body += ["        for (int64_t j = 0; j < Q; j++) {"] + [f"            const REAL_T {v}_j = A_{v}[j];" for v in jvals]
+    body += ["        #pragma omp simd", "        for (int64_t j = 0; j < Q; j++) {"]
+    body += [f"            const REAL_T {v}_j = A_{v}[j];" for v in jvals]
     inner = levels["ij"] + writes["ij"]
     for v in jvals:  # inside the innermost loop the j-level values come from their arrays
         inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
@@ -554,9 +555,19 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
     body += ["        for (int64_t j = 0; j < Q; j++) {"] + ["            " + ln for ln in L["j"]]
     body += [f"            A_{v}[j] = {v};" for v in jvals] + ["            " + ln for ln in init["j"]] + ["        }"]
     body += ["        for (int64_t i = 0; i < P; i++) {"] + ["            " + ln for ln in L["i"] + init["i"]]
+    def simd(terms: list[str]) -> list[str]:
+        """``omp simd`` with the scalars the loop sums into; none if a parameter bar without j is summed there."""
+        targets = [t.split(" += ")[0] for t in terms]
+        if any(t.startswith("L_g_") and not t.endswith("j]") for t in targets):
+            return []
+        scalars = sorted({t for t in targets if not t.endswith("]")})
+        return [f"#pragma omp simd{' reduction(+:' + ', '.join(scalars) + ')' if scalars else ''}"]
+
+    # (no ``omp simd`` on this loop: measured slower than gcc's scalar code here, 6.7 against 4.0 ms a step)
     body += ["            for (int64_t j = 0; j < Q; j++) {"] + [f"                const REAL_T {v} = A_{v}[j];" for v in jvals]
     body += ["                " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
     body += ["            }"] + ["            " + ln for ln in T["i"] + W["i"]] + ["        }"]
+    body += ["        " + ln for ln in simd([t for t in T["j"] if not t.startswith("A_")])]
     body += ["        for (int64_t j = 0; j < Q; j++) {"] + [f"            const REAL_T {v} = A_{v}[j];" for v in jvals]
     body += ["            " + ln for ln in T["j"] + W["j"]] + ["        }"]
     body += ["        " + ln for ln in T["b"] + W["b"]] + ["    }"]
