@@ -43,16 +43,6 @@ static inline REAL_T surr2_SFX(REAL_T x, REAL_T slope) { REAL_T y = sgm_SFX(slop
 static inline REAL_T surr3_SFX(REAL_T x, REAL_T slope) { return surr2_SFX(x, slope); }
 static inline REAL_T surr4_SFX(REAL_T x, REAL_T slope) { REAL_T y = 1 - slope * fabs(x); return (y > 0 ? y : 0) * slope; }
 static inline REAL_T surr5_SFX(REAL_T x, REAL_T slope) { (void)x; (void)slope; return 1; }
-static inline REAL_T surr_SFX(REAL_T x, int kind, REAL_T slope) {
-    REAL_T y;
-    switch (kind) {
-    case 0: y = slope * fabs(x) + 1; return 1 / (y * y);
-    case 1: y = (REAL_T)1.5707963267948966 * slope * x; return (slope / 2) / (1 + y * y);
-    case 2: case 3: y = sgm_SFX(slope * x); return slope * y * (1 - y);
-    case 4: y = 1 - slope * fabs(x); return (y > 0 ? y : 0) * slope;
-    default: return 1;
-    }
-}
 """
 
 
@@ -107,7 +97,6 @@ def _names(prog: Any, params: list[str]) -> dict[str, str]:
     names.update({v: v for v in prog.start.values()})
     names.update({"I": "I_in", "t": "t_now", "s": "s_sp", "s_det": "s_sp", "arg": "arg_"})
     names.update({p: f"P_{p}" for p in params})
-    names["s"] = "s_sp"
     return names
 
 
@@ -415,7 +404,7 @@ def rule_source(*functions: str | None) -> str | None:
     return text + "".join(f for f in functions if f)
 
 
-def strides_bij(t: Any, has_batch: bool) -> tuple[int, int, int]:
+def strides_bij(t: Any) -> tuple[int, int, int]:
     """Strides of ``t`` over (b, i, j) as the rules broadcast it ([B, pre, post], or [pre, post] without batch)."""
     shape, stride = list(t.shape), list(t.stride())
     while len(shape) < 3:
@@ -439,7 +428,7 @@ class NativeRule(Native):
         inputs = [_unit_j(t) for t in inputs]
         outs = [like.new_empty(((B,) if "b" in sc else ()) + (P if "i" in sc else 1, Q if "j" in sc else 1)) for sc in out_scopes]
         ptrs = list(inputs) + outs
-        st = [s for t in ptrs for s in strides_bij(t, True)]
+        st = [s for t in ptrs for s in strides_bij(t)]
         fn = getattr(self._lib, f"{fname}_fwd_{'f32' if like.dtype == torch.float32 else 'f64'}")
         arr = (ctypes.c_void_p * len(ptrs))(*[t.data_ptr() for t in ptrs])
         sts = (ctypes.c_int64 * len(st))(*st)
@@ -456,7 +445,7 @@ class NativeRule(Native):
         seeds = [torch.zeros_like(saved[k]) if t is None else _unit_j(t) for t, k in zip(seeds, seed_like)]
         grads = [torch.zeros_like(saved[k]) if z else torch.empty_like(saved[k]) for k, z in zip(grad_of, zeroed)]
         ptrs = list(saved) + list(seeds) + grads
-        st = [s for t in ptrs for s in strides_bij(t, True)]
+        st = [s for t in ptrs for s in strides_bij(t)]
         fn = getattr(self._lib, f"{fname}_bwd_{'f32' if like.dtype == torch.float32 else 'f64'}")
         arr = (ctypes.c_void_p * len(ptrs))(*[t.data_ptr() for t in ptrs])
         sts = (ctypes.c_int64 * len(st))(*st)
