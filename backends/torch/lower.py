@@ -224,11 +224,13 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
     # the same program as C for the CPU (native.py): when every learnable parameter's gradient is absent
     from snnspec.backends.torch import native
 
-    source = None
+    source, native_kinds = None, None
     if all(code is None for _, code in param_grads) and prog.out not in start:
         info = {"start": start, "rolling": rolling, "saved": saved, "out": prog.out, "strict": strict, "params": prog.params,
-                "kept": plan.kept_bars, "arg_def": arg_def.expr if fused is not None and arg_def is not None else None}
+                "kept": plan.kept_bars, "arg_def": arg_def.expr if fused is not None and arg_def is not None else None,
+                "kinds": sorted({native.KINDS[model.spike.surrogate], native.KINDS["smooth"]}) if model.spike else None}
         source = native.window_source(f"neuron_{variant or model.name}", prog, info)
+        native_kinds = info["kinds"] if source is not None and "switch (kind)" in source else None
     uses_t = any("t" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind != "spike")
     return {
         "name": variant or model.name,
@@ -248,6 +250,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "forward_window": fwin,
         "rolling": rolling,
         "native": source,
+        "native_kinds": native_kinds,
         "reads_input": bool(re.search(r"\bI_w\b", read_back + " ".join(c or "" for _, c in param_grads))),
         "uses_s_det": uses_s_det,
         "saved": saved,

@@ -226,15 +226,16 @@ def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> 
     L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
     L += [f"        BS{j}[i] = R{j}[i - i0];" for j in range(S)]
     L += ["    }", "}"]
-    return _per_kind(L)
+    return _per_kind(L, info.get("kinds"))
 
 
-def _per_kind(lines: list[str]) -> list[str]:
-    """The loops once per surrogate kind (``SURRK`` -> ``surr<k>``), chosen by a switch outside them."""
+def _per_kind(lines: list[str], kinds: list[int] | None) -> list[str]:
+    """The loops once per surrogate kind (``SURRK`` -> ``surr<k>``), chosen by a switch outside them; only the
+    ``kinds`` compiled (the model's own and ``smooth``: ``Native.ok`` sends any other to the eager loops)."""
     if not any("SURRK_" in ln for ln in lines):
         return lines
     out = ["switch (kind) {"]
-    for k in range(6):
+    for k in (kinds if kinds is not None else range(6)):
         out += [f"case {k}: {{"] + ["    " + ln.replace("SURRK_", f"surr{k}_") for ln in lines] + ["    break;", "}"]
     return out + ["default: break;", "}"]
 
@@ -255,18 +256,19 @@ class Native:
 
     _lock = threading.Lock()
 
-    def __init__(self, source: str | None) -> None:
+    def __init__(self, source: str | None, kinds: tuple[int, ...] | None = None) -> None:
         self.source = source
+        self.kinds = kinds  # surrogate kinds compiled in (None: all, or the code has no surrogate)
         self._lib: Any = None
         self._failed = source is None
 
     def enabled(self) -> bool:
         return not self._failed and os.environ.get("SNNSPEC_NATIVE", "1").strip().lower() not in ("0", "false", "no", "off")
 
-    def ok(self, *tensors: Any) -> bool:
+    def ok(self, *tensors: Any, kind: str | None = None) -> bool:
         import torch
 
-        if not self.enabled():
+        if not self.enabled() or kind is not None and self.kinds is not None and KINDS.get(kind, -1) not in self.kinds:
             return False
         ts = [t for t in tensors if t is not None]
         dtype = ts[0].dtype
