@@ -287,7 +287,7 @@ def bench_snnspec(args, x, target, weights) -> Result:
 PLASTIC_PASSES_PER_STEP = 17
 
 
-def memory_bandwidth_gbs(device: str, mib: int = 64, runs: int = 20) -> float | None:
+def memory_bandwidth_gbs(device: str, mib: int = 64, runs: int = 50) -> float | None:
     """Streaming bandwidth of `c = a + b` on mib-MiB float32 arrays (larger than the caches), GB/s; CPU only."""
     if device != "cpu":
         return None
