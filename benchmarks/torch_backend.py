@@ -263,12 +263,25 @@ def snnspec_forward(model, inputs: dict[str, torch.Tensor], batch: int, outputs=
     return forward
 
 
+NATIVE: bool | None = None  # whether snnspec ran its generated C kernels (set by bench_snnspec)
+
+
+def native_kernels(model, device: str) -> bool:
+    """True when the generated module's native CPU kernels build and are enabled (SNNSPEC_NATIVE, a C compiler)."""
+    mod = sys.modules[type(model).__module__]
+    kernels = [v for k, v in vars(mod).items() if k.startswith("NATIVE_")]
+    return device == "cpu" and bool(kernels) and all(k.enabled() and k.lib() is not None for k in kernels)
+
+
 def bench_snnspec(args, x, target, weights) -> Result:
     res = Result("snnspec", note=f"{NONPLASTIC_SPEC.relative_to(ROOT)}, backend torch")
     model = load_snnspec(NONPLASTIC_SPEC, args.device)
     res.copied = copy_weights_into(model, weights)
     inputs = spec_inputs(model, NONPLASTIC_SPEC, x, args.seed)
     forward = snnspec_forward(model, inputs, args.batch)
+    global NATIVE
+    NATIVE = native_kernels(model, args.device)
+    res.note += f", native CPU kernels {'on' if NATIVE else 'off'}"
     with torch.no_grad():
         res.actions = forward().detach()
         try:  # spike rates, if run() can emit the hidden populations
@@ -565,6 +578,7 @@ def main() -> None:
         "big_batch": args.big_batch,
         "other_cpu_load": None if others is None else round(others, 2),
         "allocator": allocator_state(),
+        "native_kernels": NATIVE,
         "unavailable": {name: r.reason for name, r in results.items() if r.reason},
     }
     if "reason" in peak:
