@@ -370,10 +370,10 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
     n_ptr = n_in + len(finals)
     # the typed restrict pointers are declared inside the parallel loop: OpenMP's outlined body would lose them
-    body = ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t b = 0; b < B; b++) {"]
+    body = ["for (int64_t b = 0; b < B; b++) {"]
     body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += [f"    REAL_T *restrict A_{v} = S_{v};" for v in jvals]
     body += ["    " + ln for ln in levels["b"]]
-    body += [f"    REAL_T *restrict A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals]
     body += ["    for (int64_t j = 0; j < Q; j++) {"] + ["        " + ln for ln in levels["j"]]
     body += [f"        A_{v}[j] = {v};" for v in jvals] + ["        " + w for w in writes["j"]] + ["    }"]
     body += ["    for (int64_t i = 0; i < P; i++) {"] + ["        " + ln for ln in levels["i"]] + ["        " + w for w in writes["i"]]
@@ -383,6 +383,11 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     for v in jvals:  # inside the innermost loop the j-level values come from their arrays
         inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
     body += ["            " + ln for ln in inner] + ["        }", "    }"] + ["    " + w for w in writes["b"]] + ["}"]
+    # per-thread arrays over j, allocated once per call (an alloca inside the loop would grow the stack per row)
+    body = (["#pragma omp parallel num_threads(nt)", "{"]
+            + [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in jvals]
+            + ["    #pragma omp for schedule(static)"] + ["    " + ln for ln in body]
+            + [f"    free(S_{v});" for v in jvals] + ["}"])
     return _rule_functions(f"{name}_fwd", body)
 
 
@@ -540,9 +545,10 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
     body = ["#pragma omp parallel num_threads(nt)", "{"]
     body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
     body += [f"    REAL_T *restrict L_g_{ids[v]} = (REAL_T *)calloc({psize(v)}, sizeof(REAL_T));" for v in pbars]
+    body += [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in jvals + jbars]
     body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
+    body += [f"        REAL_T *restrict A_{v} = S_{v};" for v in jvals + jbars]
     body += ["        " + ln for ln in L["b"] + init["b"]]
-    body += [f"        REAL_T *restrict A_{v} = (REAL_T *)__builtin_alloca(sizeof(REAL_T) * Q);" for v in jvals + jbars]
     body += ["        for (int64_t j = 0; j < Q; j++) {"] + ["            " + ln for ln in L["j"]]
     body += [f"            A_{v}[j] = {v};" for v in jvals] + ["            " + ln for ln in init["j"]] + ["        }"]
     body += ["        for (int64_t i = 0; i < P; i++) {"] + ["            " + ln for ln in L["i"] + init["i"]]
@@ -562,6 +568,7 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
     body += ["        for (int64_t j = 0; j < Q; j++) {"] + [f"            const REAL_T {v} = A_{v}[j];" for v in jvals]
     body += ["            " + ln for ln in T["j"] + W["j"]] + ["        }"]
     body += ["        " + ln for ln in T["b"] + W["b"]] + ["    }"]
+    body += [f"    free(S_{v});" for v in jvals + jbars]
     for v in pbars:
         body += ["    #pragma omp critical", "    {", f"        REAL_T *out = P{grad_ptr[v]};",
                  f"        for (int64_t q = 0; q < {psize(v)}; q++) out[q] += L_g_{ids[v]}[q];", "    }",
