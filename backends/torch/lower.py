@@ -17,6 +17,7 @@ from typing import Any
 
 import networkx as nx
 
+from snnspec.backends.torch import native
 from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program, straight_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
@@ -222,8 +223,6 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         param_grads.append((mangle(p), " + ".join(parts)))
     saved = sorted(n for n in saved_set if win(n) != "OUT")
     # the same program as C for the CPU (native.py): when every learnable parameter's gradient is absent
-    from snnspec.backends.torch import native
-
     source, native_kinds = None, None
     if all(code is None for _, code in param_grads) and prog.out not in start:
         info = {"start": start, "rolling": rolling, "saved": saved, "out": prog.out, "strict": strict, "params": prog.params,
@@ -483,8 +482,6 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         else:
             grads_plain.append("None")
     # the forward step as C for the CPU (native.py): scopes of every input over (b, i, j)
-    from snnspec.backends.torch import native
-
     scopes = {v: native.SCOPE_INDEX[e.rule.state[v.removesuffix("__0")].scope] for v in start[:-1]}
     scopes.update({"dW__0": "bij", "W0": "ij", "s_pre": "bi", "s_post": "bj", "t": "b"})
     scopes.update({m: native.SCOPE_INDEX[idx] for m, idx in e.rule.modulators.items()})

@@ -147,12 +147,8 @@ def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
     L += ["    for (int64_t i = i0; i < i1; i++) {"]
     L += [f"        R{j}[i - i0] = S{j}[i];" for j in range(S)]
     L += [f"        F{j}[i] = S{j}[i];" for j, v in enumerate(start) if v not in info["rolling"]]
-    L += ["    }", "    for (int64_t k = 0; k < T; k++) {", "        for (int64_t i = i0; i < i1; i++) {",
-          "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
-    L += [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
+    L += ["    }", "    for (int64_t k = 0; k < T; k++) {"] + _step_prologue(params)
     L += [f"            const REAL_T {v} = R{j}[i - i0];" for j, v in enumerate(start)]
-    L += ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
-          "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"]
     spike_kind = "s_sp = kind == 3 ? sgm_SFX((REAL_T)slope * arg_) : ({cmp} ? (REAL_T)1 : (REAL_T)0);"
     for a in prog.forward:
         if a.kind == "spike":
@@ -168,6 +164,14 @@ def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
     L += [f"        F{j}[i] = R{j}[i - i0];" for j, v in enumerate(start) if v in info["rolling"]]
     L += ["    }", "}"]
     return L
+
+
+def _step_prologue(params: list[str]) -> list[str]:
+    """The neuron loop inside step k: indices, parameters, this step's input current and time."""
+    return (["        for (int64_t i = i0; i < i1; i++) {", "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
+            + [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
+            + ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
+               "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"])
 
 
 def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
@@ -191,12 +195,8 @@ def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> 
     L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
     L += ["    for (int64_t i = i0; i < i1; i++) {"]
     L += [f"        R{j}[i - i0] = GS{j} ? GS{j}[i] : 0;" for j in range(S)]
-    L += ["    }", "    for (int64_t k = T - 1; k >= 0; k--) {", "        for (int64_t i = i0; i < i1; i++) {",
-          "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
-    L += [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
+    L += ["    }", "    for (int64_t k = T - 1; k >= 0; k--) {"] + _step_prologue(params)
     L += [f"            const REAL_T b_{v} = R{j}[i - i0];" for j, v in enumerate(start)]
-    L += ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
-          "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"]
     if info["out"] == "s":
         L.append("            const REAL_T s_sp = OUT[k * M + i]; (void)s_sp;")
     L += [f"            const REAL_T {pr.sym(x)} = W{j}[k * M + i]; (void){pr.sym(x)};" for j, x in enumerate(saved)]
@@ -265,15 +265,20 @@ class Native:
     def enabled(self) -> bool:
         return not self._failed and os.environ.get("SNNSPEC_NATIVE", "1").strip().lower() not in ("0", "false", "no", "off")
 
-    def ok(self, *tensors: Any, kind: str | None = None) -> bool:
+    def ok(self, *tensors: Any, kind: str | None = None, contiguous: bool = True) -> bool:
+        """Whether the kernels may run on ``tensors`` (None entries skipped): enabled, built, ``kind`` compiled
+        in, all tensors on the CPU with one float32/float64 dtype (and contiguous, unless the caller passes strides)."""
         import torch
 
         if not self.enabled() or kind is not None and self.kinds is not None and KINDS.get(kind, -1) not in self.kinds:
             return False
         ts = [t for t in tensors if t is not None]
+        if any(not isinstance(t, torch.Tensor) for t in ts):
+            return False
         dtype = ts[0].dtype
         return dtype in (torch.float32, torch.float64) and all(
-            t.device.type == "cpu" and t.dtype == dtype and t.is_contiguous() for t in ts) and self.lib() is not None
+            t.device.type == "cpu" and t.dtype == dtype and (t.is_contiguous() or not contiguous) for t in ts
+        ) and self.lib() is not None
 
     def lib(self) -> Any:
         if self._lib is not None or self._failed:
@@ -458,15 +463,6 @@ class NativeRule(Native):
         sts = (ctypes.c_int64 * len(st))(*st)
         fn(ctypes.c_int64(B), ctypes.c_int64(P), ctypes.c_int64(Q), arr, sts, ctypes.c_int(torch.get_num_threads()))
         return grads
-
-    def ok_all(self, tensors: list[Any]) -> bool:
-        import torch
-
-        if not self.enabled() or any(not isinstance(t, torch.Tensor) for t in tensors):
-            return False
-        dtype = tensors[0].dtype
-        return dtype in (torch.float32, torch.float64) and all(
-            t.device.type == "cpu" and t.dtype == dtype for t in tensors) and self.lib() is not None
 
 
 def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str],
