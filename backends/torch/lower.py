@@ -262,6 +262,8 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "input_in_chain": "I" in in_chain,
         "param_grads": param_grads,
         "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
+        "program": prog,
+        "native_info": info if source is not None else None,
     }
 
 
@@ -518,7 +520,14 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         for a in prog.forward:
             sc[a.target] = set().union(*(sc[y.name] for y in a.expr.symbols()))
         out_scopes = ["".join(sorted(sc[f])) for f in final]
+    parts = None if native_src is None or bwd_src is None else {
+        "prog": prog, "inputs": inputs, "scopes": scopes, "finals": final, "saved_outputs": saved_outputs,
+        "recompute": recompute, "adjoint": lines, "seeds": seeds, "grads": grad_inputs, "passthrough": list(passthrough),
+        "params": [("W0", "ij")] + [(p, scopes[p]) for p in params],
+        "state_scopes": [e.rule.state[v].scope for v in e.rule.state] + ["synapse"],
+    }
     return {
+        "native_parts": parts,
         "native": native_src,
         "native_bwd": native_bwd,
         "out_scopes": out_scopes,
@@ -855,6 +864,10 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     learnable = {m: {k for k, pd in next(p for p in pops.values() if p.model.name == m).params.items() if pd.learnable}
                  for m in neurons_used}
     rules = {rule_variant[e.name]: rule_context(e, rule_variant[e.name]) for e in projs if e.rule is not None}
+    neuron_ctx = {name: neuron_context(pops_by_model[key[0]], learnable[key[0]], exact, dict(key[1]), name)
+                  for key, name in variants.items()}
+    fused = _fused_group(ir, group, in_group, routes, {p: neuron_ctx[pop_variant[p]] for p in pops},
+                         {e.name: rules[rule_variant[e.name]] for e in projs if e.rule is not None}, window_of) if group else None
     modules_meta = {m.name: m.to_dict() for m in ir.nodes("module")}
     needed_inputs = sorted({s for m in ir.nodes("module") for s in m.sources if ir.node(s).kind == "input"} |
                            {e.source for e in projs if ir.node(e.source).kind == "input"} |
@@ -876,8 +889,8 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     return {
         "plain": not batched,
         "name": ir.name,
-        "neurons": [neuron_context(pops_by_model[key[0]], learnable[key[0]], exact, dict(key[1]), name)
-                    for key, name in variants.items()],
+        "neurons": list(neuron_ctx.values()),
+        "fused": fused,
         "rules": list(rules.values()),
         "meta": meta,
         "before": net.lines_before,
@@ -895,6 +908,92 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         "partition": {"before": before, "group": group, "after": after},
         "files": ir.spec.files,
     }
+
+
+def _width(ir: IR, node: str) -> int:
+    n = ir.node(node)
+    return n.size * n.history if n.kind == "input" else n.size
+
+
+def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str, Any], neurons: dict[str, dict[str, Any]],
+                 rules: dict[str, dict[str, Any]], window_of: Any) -> dict[str, Any] | None:
+    """The stepped group as one native kernel (native_group.py), or None where it does not apply: the group holds
+    only populations and rules, each population's inputs come from outside the group (plastic or not, no delays),
+    its model prints as C without learnable parameters, every rule prints as C and reads its modulators
+    (per pre- or post-synaptic neuron, or one per projection) from outside the group."""
+    from snnspec.backends.torch import native_group as ng
+
+    projs = ir.projections()
+    if any(not (t.startswith("population:") or t.startswith("plasticity:")) for t in group) or any(e.delay for e in projs):
+        return None
+    pop_names = [t.split(":", 1)[1] for t in group if t.startswith("population:")]
+    windows: list[str] = []
+    widths: list[int] = []
+
+    def win(node: str) -> int:
+        w = window_of(node)
+        if w not in windows:
+            windows.append(w)
+            widths.append(_width(ir, node))
+        return windows.index(w)
+
+    gpops, iext, qparams, pstates, models = [], [], [], [], []
+    for name in pop_names:
+        pop = ir.node(name)
+        ctx = neurons[name]
+        if ctx["native_info"] is None:
+            return None
+        terms = []
+        for e in projs:
+            if e.target != name:
+                continue
+            if e.source in in_group or (e.plastic and (e.density < 1.0 or rules[e.name]["native_parts"] is None)):
+                return None
+            b = f' + P["{e.name}__b"]' if e.bias else ""
+            terms.append(f'{window_of(e.source)} @ P["{e.name}__W"]{b}')
+        prog = ctx["program"]
+        params = [(q, pop.size if pop.params[q].scope == "neuron" else 1) for q in prog.params]
+        kind = native.KINDS[pop.model.spike.surrogate] if pop.model.spike else native.KINDS["fast_sigmoid"]
+        gpops.append(ng.GroupPop(name, pop.size, prog, ctx["native_info"], params, kind))
+        iext.append(" + ".join(terms))
+        qparams.append([f'P["{name}__{q}"]' for q, _ in params])
+        pstates.append([f'st["{name}__{v}"]' for v in pop.model.state])
+        models.append(pop.model.name)
+    grules, rparams, rstates = [], [], []
+    for t in group:
+        if not t.startswith("plasticity:"):
+            continue
+        e = next(x for x in projs if x.name == t.split(":", 1)[1])
+        parts = rules[e.name]["native_parts"]
+        assert e.rule is not None and parts is not None
+        mods = {}
+        for m, index in e.rule.modulators.items():
+            r = routes[f"{e.name}.{m}"]
+            if r.source in in_group or index == "synapse":
+                return None
+            mods[m] = (win(r.source), r.lo, index)
+        grules.append(ng.GroupRule(e.name, e.pre, e.post, pop_names.index(e.target), win(e.source), parts["prog"],
+                                   parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
+                                   parts["recompute"], parts["adjoint"], parts["seeds"], parts["grads"],
+                                   parts["passthrough"], parts["state_scopes"], mods, parts["params"]))
+        rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
+        rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
+    source = ng.group_source("group", gpops, grules, widths)
+    if source is None:
+        return None
+    layout = {"name": "group", "kinds": [p.kind for p in gpops], "widths": widths,
+              "pops": [{"N": p.N, "params": len(p.params), "states": len(p.prog.state)} for p in gpops],
+              "rules": [{"params": len(r.params), "states": len(r.state_scopes)} for r in grules]}
+    lst = lambda xs: "[" + ", ".join(xs) + "]"  # noqa: E731
+    lines = [f"I_{name} = {term}" for name, term in zip(pop_names, iext)]
+    targets = [f"Y_{n}" for n in pop_names] + [s for ss in pstates for s in ss] + [s for ss in rstates for s in ss]
+    args = [f"[{', '.join(f'self.sg({m!r})' for m in models)}]", "tw", lst([f"I_{n}" for n in pop_names]), lst(windows),
+            lst([lst(q) for q in qparams]), lst([lst(q) for q in rparams]), lst([lst(q) for q in pstates]),
+            lst([lst(q) for q in rstates])]
+    lines.append(f"{', '.join(targets)} = rt_group.run(NATIVE_group, {', '.join(args)})")
+    ready = [f"self.sg({m!r})[0]" for m in models]
+    tensors = windows + [q for qs in qparams + rparams for q in qs] + [s for ss in pstates + rstates for s in ss]
+    return {"source": source, "layout": layout, "lines": lines, "ready": f"[{', '.join(ready)}], {', '.join(tensors)}"}
 
 
 def _ident(expr: str) -> str:

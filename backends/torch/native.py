@@ -149,13 +149,7 @@ def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
     L += [f"        F{j}[i] = S{j}[i];" for j, v in enumerate(start) if v not in info["rolling"]]
     L += ["    }", "    for (int64_t k = 0; k < T; k++) {"] + _step_prologue(params)
     L += [f"            const REAL_T {v} = R{j}[i - i0];" for j, v in enumerate(start)]
-    spike_kind = "s_sp = kind == 3 ? sgm_SFX((REAL_T)slope * arg_) : ({cmp} ? (REAL_T)1 : (REAL_T)0);"
-    for a in prog.forward:
-        if a.kind == "spike":
-            cmp = "arg_ > 0" if info["strict"] else "arg_ >= 0"
-            L.append("            const REAL_T " + spike_kind.format(cmp=cmp))
-            continue
-        L.append(f"            const REAL_T {pr.sym(a.target)} = {pr.top(a.expr)};")
+    L += ["            " + ln for ln in neuron_step_lines(prog, info, pr)]
     L.append(f"            OUT[k * M + i] = {pr.sym(prog.out)};")
     L += [f"            W{j}[k * M + i] = {pr.sym(x)};" for j, x in enumerate(saved)]
     L += [f"            F{j}[(k + 1) * M + i] = {pr.sym(finals[v])};" for j, v in enumerate(start) if v not in info["rolling"]]
@@ -164,6 +158,42 @@ def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
     L += [f"        F{j}[i] = R{j}[i - i0];" for j, v in enumerate(start) if v in info["rolling"]]
     L += ["    }", "}"]
     return L
+
+
+def neuron_step_lines(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
+    """One step of one neuron as C: every SSA value from the start values (named as ``prog.start``), ``I_in``,
+    ``t_now``, the parameters ``P_<name>``, ``kind`` and ``slope`` (kind 3, smooth: a sigmoid for the spike)."""
+    spike_kind = "s_sp = kind == 3 ? sgm_SFX((REAL_T)slope * arg_) : ({cmp} ? (REAL_T)1 : (REAL_T)0);"
+    L = []
+    for a in prog.forward:
+        if a.kind == "spike":
+            cmp = "arg_ > 0" if info["strict"] else "arg_ >= 0"
+            L.append("const REAL_T " + spike_kind.format(cmp=cmp))
+            continue
+        L.append(f"const REAL_T {pr.sym(a.target)} = {pr.top(a.expr)};")
+    return L
+
+
+def neuron_adjoint_lines(prog: Any, plan: Any, start: list[str], pr: CPrinter, seed_code: dict[str, str], gi: Any
+                         ) -> tuple[list[str], list[str]]:
+    """The adjoint of one neuron step as C, the forward values in scope: (lines, start values given a new bar
+    ``nb_<name>``). ``seed_code`` maps ``g_out[k]`` and ``b_<start>`` to C expressions; ``gi(code)`` is the
+    statement that hands back the input current's bar (``code`` "(REAL_T)0" when the current has none)."""
+    L = [f"const REAL_T {dname} = {pr.top(expr)}; (void){dname};" for dname, expr, _ in plan.partials]
+    new_b = []
+    for x, seeds, terms in plan.chain:
+        parts = [seed_code[sd] for sd in seeds] + [f"{c}_bar" if d is None else f"{c}_bar * {d}" for c, d, _ in terms]
+        code = " + ".join(parts) or "(REAL_T)0"
+        if x in start:
+            L.append(f"const REAL_T nb_{x} = {code};")
+            new_b.append(x)
+        elif x == "I":
+            L.append(gi(code))
+        else:
+            L.append(f"const REAL_T {x}_bar = {code};")
+    if "I" not in {x for x, _, _ in plan.chain}:
+        L.append(gi("(REAL_T)0"))
+    return L, new_b
 
 
 def _step_prologue(params: list[str]) -> list[str]:
@@ -205,22 +235,9 @@ def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> 
         L.append(f"            const REAL_T arg_ = {pr.top(info['arg_def'])}; (void)arg_;")
     if info["out"] != "s" and info["out"] not in saved:  # the output window holds it
         L.append(f"            const REAL_T {pr.sym(info['out'])} = OUT[k * M + i]; (void){pr.sym(info['out'])};")
-    for dname, expr, _ in plan.partials:
-        L.append(f"            const REAL_T {dname} = {pr.top(expr)}; (void){dname};")
     seed_code = {"g_out[k]": "G[k * M + i]", **{f"b_{v}": f"b_{v}" for v in start}}
-    new_b = []
-    for x, seeds, terms in plan.chain:
-        parts = [seed_code[sd] for sd in seeds] + [f"{c}_bar" if d is None else f"{c}_bar * {d}" for c, d, _ in terms]
-        code = " + ".join(parts) or "(REAL_T)0"
-        if x in start:
-            L.append(f"            const REAL_T nb_{x} = {code};")
-            new_b.append(x)
-        elif x == "I":
-            L.append(f"            GI[k * M + i] = {code};")
-        else:
-            L.append(f"            const REAL_T {x}_bar = {code};")
-    if "I" not in {x for x, _, _ in plan.chain}:
-        L.append("            GI[k * M + i] = 0;")
+    adj, new_b = neuron_adjoint_lines(prog, plan, start, pr, seed_code, lambda code: f"GI[k * M + i] = {code};")
+    L += ["            " + ln for ln in adj]
     L += [f"            KB{j}[k * M + i] = {c}_bar;" for j, c in enumerate(kept)]
     L += [f"            R{j}[i - i0] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for j, v in enumerate(start)]
     L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
@@ -343,51 +360,73 @@ def _level(scope: frozenset[str]) -> str:
     return "ij" if {"i", "j"} <= scope else "i" if "i" in scope else "j" if "j" in scope else "b"
 
 
-def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str]) -> str | None:
-    """C functions ``<name>_fwd_<f32|f64>`` (see ``rule_source``): one step of a rule in one pass over the synapse tensors.
-
-    Loop nest: batch (parallel) > post-synaptic values (an array over j) > pre-synaptic values > synapse values
-    (vectorised over j); every SSA value is computed at the level of its scope, the union of its operands'.
-    Pointers: the inputs in ``inputs`` order, then the outputs (``finals``); ``st``: per pointer its strides
-    over (b, i, j), 0 where it does not vary."""
+def _scopes_of(prog: Any, inputs: list[str], scopes: dict[str, str]) -> dict[str, frozenset[str]]:
+    """The scope of every input and SSA value: the union of its operands' (a subset of b, i, j)."""
     scope: dict[str, frozenset[str]] = {x: frozenset(scopes[x]) for x in inputs}
     for a in prog.forward:
         scope[a.target] = frozenset().union(*(scope[s.name] for s in a.expr.symbols())) if a.expr.symbols() else frozenset()
+    return scope
+
+
+def _strided(k: int, sc: frozenset[str]) -> str:
+    """Index of pointer ``k`` at (b, i, j) with strides ``st`` (j: unit stride, checked by the caller)."""
+    return " + ".join([f"b * st[{3 * k}]"] * ("b" in sc) + [f"i * st[{3 * k + 1}]"] * ("i" in sc) + ["j"] * ("j" in sc)) or "0"
+
+
+def rule_forward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str], load: Any, store: Any
+                      ) -> tuple[list[str], list[str]] | None:
+    """One step of a rule for one batch row ``b``: (C lines, names of the post-synaptic values kept in arrays
+    ``S_<name>`` over j, which the caller provides). ``load(k, name, scope)`` is the C expression of input k,
+    ``store(k, name, scope)`` the lvalue of output k. Loop nest: post-synaptic values (over j) > pre-synaptic
+    values (over i) > synapse values (vectorised over j); each value at the level of its scope. Outputs may
+    alias their inputs: every input is read before its element is written."""
+    scope = _scopes_of(prog, inputs, scopes)
     if any("b" not in scope[f] for f in finals):
         return None  # an output without a batch index: leave it to the eager kernel
     names = {x: f"x_{k}" for k, x in enumerate(list(inputs) + [a.target for a in prog.forward])}
     pr = CPrinter(names)
-    idx = lambda ptr, sc: " + ".join([f"b * st[{3 * ptr}]"] * ("b" in sc) + [f"i * st[{3 * ptr + 1}]"] * ("i" in sc)
-                                     + ["j"] * ("j" in sc)) or "0"  # j: unit stride (checked by the caller)
     levels: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
     for k, x in enumerate(inputs):
-        levels[_level(scope[x])].append(f"const REAL_T {names[x]} = P{k}[{idx(k, scope[x])}];")
+        levels[_level(scope[x])].append(f"const REAL_T {names[x]} = {load(k, x, scope[x])};")
     try:
         for a in prog.forward:
             levels[_level(scope[a.target])].append(f"const REAL_T {names[a.target]} = {pr.top(a.expr)};")
     except KeyError:
         return None
-    n_in = len(inputs)
-    writes = {lv: [] for lv in levels}
+    writes: dict[str, list[str]] = {lv: [] for lv in levels}
     for k, f in enumerate(finals):
-        writes[_level(scope[f])].append(f"P{n_in + k}[{idx(n_in + k, scope[f])}] = {names[f]};")
+        writes[_level(scope[f])].append(f"{store(k, f, scope[f])} = {names[f]};")
     # values of the j level are needed inside the i loop: kept in arrays over j
     jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
+    body = [f"REAL_T *restrict A_{v} = S_{v};" for v in jvals]
+    body += levels["b"]
+    body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in levels["j"]]
+    body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + w for w in writes["j"]] + ["}"]
+    body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in levels["i"]] + ["    " + w for w in writes["i"]]
+    body += ["    #pragma omp simd", "    for (int64_t j = 0; j < Q; j++) {"]
+    body += [f"        const REAL_T {v}_j = A_{v}[j];" for v in jvals]
+    inner = levels["ij"] + writes["ij"]
+    for v in jvals:  # inside the innermost loop the j-level values come from their arrays
+        inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
+    body += ["        " + ln for ln in inner] + ["    }", "}"] + writes["b"]
+    return body, jvals
+
+
+def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str]) -> str | None:
+    """C functions ``<name>_fwd_<f32|f64>`` (see ``rule_source``): one step of a rule in one pass over the synapse
+    tensors, the batch rows in parallel (``rule_forward_nest`` for each). Pointers: the inputs in ``inputs``
+    order, then the outputs (``finals``); ``st``: per pointer its strides over (b, i, j), 0 where it does not vary."""
+    n_in = len(inputs)
+    nest = rule_forward_nest(prog, inputs, scopes, finals, lambda k, x, sc: f"P{k}[{_strided(k, sc)}]",
+                             lambda k, f, sc: f"P{n_in + k}[{_strided(n_in + k, sc)}]")
+    if nest is None:
+        return None
+    lines, jvals = nest
     n_ptr = n_in + len(finals)
     # the typed restrict pointers are declared inside the parallel loop: OpenMP's outlined body would lose them
     body = ["for (int64_t b = 0; b < B; b++) {"]
     body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
-    body += [f"    REAL_T *restrict A_{v} = S_{v};" for v in jvals]
-    body += ["    " + ln for ln in levels["b"]]
-    body += ["    for (int64_t j = 0; j < Q; j++) {"] + ["        " + ln for ln in levels["j"]]
-    body += [f"        A_{v}[j] = {v};" for v in jvals] + ["        " + w for w in writes["j"]] + ["    }"]
-    body += ["    for (int64_t i = 0; i < P; i++) {"] + ["        " + ln for ln in levels["i"]] + ["        " + w for w in writes["i"]]
-    body += ["        #pragma omp simd", "        for (int64_t j = 0; j < Q; j++) {"]
-    body += [f"            const REAL_T {v}_j = A_{v}[j];" for v in jvals]
-    inner = levels["ij"] + writes["ij"]
-    for v in jvals:  # inside the innermost loop the j-level values come from their arrays
-        inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
-    body += ["            " + ln for ln in inner] + ["        }", "    }"] + ["    " + w for w in writes["b"]] + ["}"]
+    body += ["    " + ln for ln in lines] + ["}"]
     # per-thread arrays over j, allocated once per call (an alloca inside the loop would grow the stack per row)
     body = (["#pragma omp parallel num_threads(nt)", "{"]
             + [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in jvals]
@@ -465,18 +504,19 @@ class NativeRule(Native):
         return grads
 
 
-def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str],
-                         recompute: list[Any], adjoint: list[Any], seeds: list[str], grads: list[str]) -> str | None:
-    """C of ``<name>_bwd_<f32|f64>``: the step's adjoint (the BarTerms of ``straight_adjoint``) in one pass.
+def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str], recompute: list[Any],
+                       adjoint: list[Any], seeds: list[str], grads: list[str], load: Any, seed_load: Any, grad_store: Any
+                       ) -> tuple[list[str], list[str], list[tuple[str, str, str]]] | None:
+    """The adjoint of one rule step for one batch row ``b``: (C lines, arrays over j ``S_<name>`` the caller
+    provides, parameter bars ``(buffer L_<name>, variable, size)`` the caller provides zeroed and sums over rows).
 
     Same loop nest as the forward; a bar lives at the level of its variable's scope (a scalar, an array over j,
-    or, for parameters, a per-thread buffer summed over the batch at the end) and every contribution is added
-    where its term's scope puts it, so the reductions of ``sum_to`` happen in the loops. Pointers: inputs,
-    saved outputs, seeds (bars of the finals, null for zero), then one gradient per name in ``grads``
-    (parameters' zeroed by the caller)."""
-    scope: dict[str, frozenset[str]] = {x: frozenset(scopes[x]) for x in inputs}
-    for a in prog.forward:
-        scope[a.target] = frozenset().union(*(scope[s.name] for s in a.expr.symbols())) if a.expr.symbols() else frozenset()
+    or, for parameters, a buffer) and every contribution is added where its term's scope puts it, so the
+    reductions of ``sum_to`` happen in the loops. ``load(name, scope)``: an input's or saved output's value;
+    ``seed_load(name, scope)``: a final's incoming bar (None: zero); ``grad_store(name, scope, value)``: the
+    statement that hands back an input's bar (not called for parameters). Seeds are read before the bar of the
+    same element is handed back, so they may alias."""
+    scope = _scopes_of(prog, inputs, scopes)
     level = {x: _level(sc) for x, sc in scope.items()}
     param = {x for x in inputs if "b" not in scope[x]}
     bar_vars = list(dict.fromkeys([b.var for b in adjoint] + seeds + grads))
@@ -497,19 +537,13 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
     names = dict(fwd_names)
     names.update({f"{v}_bar": bar_ref(v) for v in bar_vars})
     pr = CPrinter(names)
-    n_in, n_so = len(inputs), len(saved_outputs)
-    ptr = {x: k for k, x in enumerate(inputs)}
-    ptr.update({x: n_in + k for k, x in enumerate(saved_outputs)})
-    seed_ptr = {x: n_in + n_so + k for k, x in enumerate(seeds)}
-    grad_ptr = {x: n_in + n_so + len(seeds) + k for k, x in enumerate(grads)}
-    idx = lambda p, sc: " + ".join([f"b * st[{3 * p}]"] * ("b" in sc) + [f"i * st[{3 * p + 1}]"] * ("i" in sc)
-                                   + ["j"] * ("j" in sc)) or "0"  # j: unit stride (checked by the caller)
     L: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # loads and recomputed forward values
     for x in list(inputs) + list(saved_outputs):
-        L[level[x]].append(f"const REAL_T {fwd_names[x]} = P{ptr[x]}[{idx(ptr[x], scope[x])}];")
+        L[level[x]].append(f"const REAL_T {fwd_names[x]} = {load(x, scope[x])};")
+    loaded = set(inputs) | set(saved_outputs)
     try:
         for a in recompute:
-            if a.target in ptr:  # a saved output (or input): loaded, not recomputed
+            if a.target in loaded:  # a saved output (or input): loaded, not recomputed
                 continue
             L[level[a.target]].append(f"const REAL_T {fwd_names[a.target]} = {pr.top(a.expr)};")
         T: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # contributions
@@ -519,35 +553,25 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
             T[_level(sc | (scope[bt.var] - {"b"}))].append(f"{bar_ref(bt.var)} += {pr.top(bt.term)};")
     except KeyError:
         return None
-    init = {"b": [], "j": [], "i": [], "ij": []}
+    init: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
     for v in bar_vars:
         if v in param:
             continue
-        seed = f"P{seed_ptr[v]}[{idx(seed_ptr[v], scope[v])}]" if v in seed_ptr else "(REAL_T)0"  # zeros, not null
+        seed = (seed_load(v, scope[v]) if v in seeds else None) or "(REAL_T)0"
         init[level[v]].append(f"{bar_ref(v)} = {seed};" if level[v] == "j" else f"REAL_T {bar_ref(v)} = {seed};")
     W: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
     for v in grads:
         if v not in param:
-            W[level[v]].append(f"P{grad_ptr[v]}[{idx(grad_ptr[v], scope[v])}] = {bar_ref(v)};")
+            W[level[v]].append(grad_store(v, scope[v], bar_ref(v)))
     jvals = [ln.split(" = ")[0].split()[-1] for ln in L["j"]]
     jbars = [f"g_{ids[v]}" for v in bar_vars if v not in param and level[v] == "j"]
-    pbars = [v for v in bar_vars if v in param]
 
     def psize(v: str) -> str:
         sc = scope[v]
         return "P * Q" if {"i", "j"} <= sc else "P" if "i" in sc else "Q" if "j" in sc else "1"
 
-    n_ptr = n_in + n_so + len(seeds) + len(grads)
-    body = ["#pragma omp parallel num_threads(nt)", "{"]
-    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
-    body += [f"    REAL_T *restrict L_g_{ids[v]} = (REAL_T *)calloc({psize(v)}, sizeof(REAL_T));" for v in pbars]
-    body += [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in jvals + jbars]
-    body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
-    body += [f"        REAL_T *restrict A_{v} = S_{v};" for v in jvals + jbars]
-    body += ["        " + ln for ln in L["b"] + init["b"]]
-    body += ["        for (int64_t j = 0; j < Q; j++) {"] + ["            " + ln for ln in L["j"]]
-    body += [f"            A_{v}[j] = {v};" for v in jvals] + ["            " + ln for ln in init["j"]] + ["        }"]
-    body += ["        for (int64_t i = 0; i < P; i++) {"] + ["            " + ln for ln in L["i"] + init["i"]]
+    pbars = [(f"L_g_{ids[v]}", v, psize(v)) for v in bar_vars if v in param]
+
     def simd(terms: list[str]) -> list[str]:
         """``omp simd`` with the scalars the loop sums into; none if a parameter bar without j is summed there."""
         targets = [t.split(" += ")[0] for t in terms]
@@ -556,18 +580,50 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
         scalars = sorted({t for t in targets if not t.endswith("]")})
         return [f"#pragma omp simd{' reduction(+:' + ', '.join(scalars) + ')' if scalars else ''}"]
 
+    body = [f"REAL_T *restrict A_{v} = S_{v};" for v in jvals + jbars]
+    body += L["b"] + init["b"]
+    body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in L["j"]]
+    body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + ln for ln in init["j"]] + ["}"]
+    body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in L["i"] + init["i"]]
     # (no ``omp simd`` on this loop: measured slower than gcc's scalar code here, 6.7 against 4.0 ms a step)
-    body += ["            for (int64_t j = 0; j < Q; j++) {"] + [f"                const REAL_T {v} = A_{v}[j];" for v in jvals]
-    body += ["                " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
-    body += ["            }"] + ["            " + ln for ln in T["i"] + W["i"]] + ["        }"]
-    body += ["        " + ln for ln in simd([t for t in T["j"] if not t.startswith("A_")])]
-    body += ["        for (int64_t j = 0; j < Q; j++) {"] + [f"            const REAL_T {v} = A_{v}[j];" for v in jvals]
-    body += ["            " + ln for ln in T["j"] + W["j"]] + ["        }"]
-    body += ["        " + ln for ln in T["b"] + W["b"]] + ["    }"]
-    body += [f"    free(S_{v});" for v in jvals + jbars]
-    for v in pbars:
+    body += ["    for (int64_t j = 0; j < Q; j++) {"] + [f"        const REAL_T {v} = A_{v}[j];" for v in jvals]
+    body += ["        " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
+    body += ["    }"] + ["    " + ln for ln in T["i"] + W["i"]] + ["}"]
+    body += simd([t for t in T["j"] if not t.startswith("A_")])
+    body += ["for (int64_t j = 0; j < Q; j++) {"] + [f"    const REAL_T {v} = A_{v}[j];" for v in jvals]
+    body += ["    " + ln for ln in T["j"] + W["j"]] + ["}"]
+    body += T["b"] + W["b"]
+    return body, jvals + jbars, pbars
+
+
+def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str],
+                         recompute: list[Any], adjoint: list[Any], seeds: list[str], grads: list[str]) -> str | None:
+    """C of ``<name>_bwd_<f32|f64>``: the step's adjoint (the BarTerms of ``straight_adjoint``) in one pass, the
+    batch rows in parallel (``rule_backward_nest`` for each), parameter bars in per-thread buffers summed at the
+    end. Pointers: inputs, saved outputs, seeds (bars of the finals, null for zero), then one gradient per name in
+    ``grads`` (parameters' zeroed by the caller)."""
+    n_in, n_so = len(inputs), len(saved_outputs)
+    ptr = {x: k for k, x in enumerate(inputs)}
+    ptr.update({x: n_in + k for k, x in enumerate(saved_outputs)})
+    seed_ptr = {x: n_in + n_so + k for k, x in enumerate(seeds)}
+    grad_ptr = {x: n_in + n_so + len(seeds) + k for k, x in enumerate(grads)}
+    nest = rule_backward_nest(prog, inputs, scopes, saved_outputs, recompute, adjoint, seeds, grads,
+                              lambda x, sc: f"P{ptr[x]}[{_strided(ptr[x], sc)}]",
+                              lambda x, sc: f"P{seed_ptr[x]}[{_strided(seed_ptr[x], sc)}]",  # zeros, not null
+                              lambda x, sc, v: f"P{grad_ptr[x]}[{_strided(grad_ptr[x], sc)}] = {v};")
+    if nest is None:
+        return None
+    lines, arrays, pbars = nest
+    n_ptr = n_in + n_so + len(seeds) + len(grads)
+    body = ["#pragma omp parallel num_threads(nt)", "{"]
+    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += [f"    REAL_T *restrict {buf} = (REAL_T *)calloc({size}, sizeof(REAL_T));" for buf, _, size in pbars]
+    body += [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in arrays]
+    body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
+    body += ["        " + ln for ln in lines] + ["    }"]
+    body += [f"    free(S_{v});" for v in arrays]
+    for buf, v, size in pbars:
         body += ["    #pragma omp critical", "    {", f"        REAL_T *out = P{grad_ptr[v]};",
-                 f"        for (int64_t q = 0; q < {psize(v)}; q++) out[q] += L_g_{ids[v]}[q];", "    }",
-                 f"    free(L_g_{ids[v]});"]
+                 f"        for (int64_t q = 0; q < {size}; q++) out[q] += {buf}[q];", "    }", f"    free({buf});"]
     body += ["}"]
     return _rule_functions(f"{name}_bwd", body)

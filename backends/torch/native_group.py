@@ -1,0 +1,557 @@
+"""The stepped group as one native CPU kernel: every batch row runs all T steps with its plastic state in cache.
+
+Stepped eagerly (``Runtime._loop``), each step of a plastic projection streams every per-sample synapse
+tensor (``[B, pre, post]``: the weights' deviation ``dW`` and the rule's synapse traces) through memory a
+dozen times, forward and backward. But the rows of a batch never interact inside the group, so the kernel
+here turns the loops around: for one batch row at a time (rows in parallel) it runs the whole window, the
+row's state — a few ``pre × post`` arrays — staying in the core's cache.
+
+One step of a row, in the group's task order: each population's current (the time-batched part ``Iext``
+computed outside, plus ``s_pre · dW`` of every plastic projection into it), its neuron step, then each rule
+step. The C is printed from the same SSA programs and adjoint plans as the other kernels
+(``native.neuron_step_lines`` / ``neuron_adjoint_lines``, ``native.rule_forward_nest`` / ``rule_backward_nest``).
+
+The backward recomputes instead of storing: per row it reruns the window from the start state keeping a
+checkpoint every K = ⌈√T⌉ steps, then, segment by segment from the last, reruns the K steps keeping each step's
+state and walks them backwards with the bars of the row's state in a frame of its own. Nothing of synapse size
+is saved per step; the cost is two forward passes of the cheap part. The gradient of ``W0`` through the
+current is the time-batched matmul's (outside); the kernel returns the current's bar ``∂L/∂Iext``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from snnspec.backends.torch import native
+from snnspec.backends.torch.native import KINDS, CPrinter, Native, _names
+
+RULE_ROW = {"pre": "i", "post": "j", "synapse": "i * Q + j", "projection": "0"}
+SCOPE_OF = {"bi": "pre", "bj": "post", "bij": "synapse", "b": "projection"}
+
+
+@dataclass
+class GroupPop:
+    """A population stepped in the group: ``N`` neurons, its neuron program and native info (lower.neuron_context)."""
+
+    name: str
+    N: int
+    prog: Any
+    info: dict[str, Any]
+    params: list[tuple[str, int]]  # unmangled parameter name, element count (1 or N)
+    kind: int  # the model's surrogate kind
+
+
+@dataclass
+class GroupRule:
+    """A plastic projection in the group: its rule program and adjoint (lower.rule_context's native pieces)."""
+
+    name: str
+    P: int
+    Q: int
+    pop: int  # index of the target population
+    src: int  # window of the presynaptic spikes
+    prog: Any
+    inputs: list[str]
+    scopes: dict[str, str]
+    finals: list[str]
+    saved_outputs: list[str]
+    recompute: list[Any]
+    adjoint: list[Any]
+    seeds: list[str]
+    grads: list[str]
+    passthrough: list[str]  # starts whose bar is their final's, unchanged
+    state_scopes: list[str]  # per start (rule states, then dW): pre | post | synapse | projection
+    mods: dict[str, tuple[int, int, str]] = field(default_factory=dict)  # input -> (window, offset, index)
+    params: list[tuple[str, str]] = field(default_factory=list)  # input -> scope ("", i, j, ij); W0 first
+
+
+def _size(scope: str, P: int, Q: int) -> int:
+    return {"pre": P, "post": Q, "synapse": P * Q, "projection": 1}[scope]
+
+
+def _param_size(sc: str, P: int, Q: int) -> int:
+    return (P if "i" in sc else 1) * (Q if "j" in sc else 1)
+
+
+def _param_index(sc: str) -> str:
+    return {"": "0", "i": "i", "j": "j", "ij": "i * Q + j"}[sc]
+
+
+def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int]) -> str | None:
+    """C of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>``, or None where a printer does not know something.
+
+    Pointer order (``layout`` documents it for the caller): tw; per population Iext; per window its tensor; per
+    population its parameters; per rule W0 and its parameters; the start states (populations', then rules');
+    forward outputs: per population OUT, the total current ITOT, the final states. The backward takes the same
+    inputs, OUT and ITOT, then the incoming bars (per population g_OUT, then per final state; null for zero),
+    then the gradients: per population Iext, per window, per rule W0 and parameters, per start state."""
+    try:
+        return _Printer(name, pops, rules, widths).source()
+    except KeyError:
+        return None
+
+
+class _Printer:
+    def __init__(self, name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int]) -> None:
+        self.name, self.pops, self.rules, self.widths = name, pops, rules, widths
+        # the row's state frame: per population its states, per rule its states (dW last)
+        self.off: dict[tuple[str, int, int], int] = {}
+        n = 0
+        for p, pop in enumerate(pops):
+            for s, _ in enumerate(pop.prog.state):
+                self.off[("p", p, s)] = n
+                n += pop.N
+        for r, rule in enumerate(rules):
+            for s, sc in enumerate(rule.state_scopes):
+                self.off[("r", r, s)] = n
+                n += _size(sc, rule.P, rule.Q)
+        self.frame = n
+        self.ptrs: list[str] = []  # struct field per pointer, in the order of ``p``
+
+    # -- pointers -----------------------------------------------------------------------------------
+    def _inputs(self) -> list[str]:
+        f = ["tw"] + [f"iext{p}" for p in range(len(self.pops))] + [f"win{w}" for w in range(len(self.widths))]
+        for p, pop in enumerate(self.pops):
+            f += [f"q{p}_{q}" for q in range(len(pop.params))]
+        for r, rule in enumerate(self.rules):
+            f += [f"rp{r}_{q}" for q in range(len(rule.params))]
+        f += [f"s{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"sr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        return f
+
+    def _fields_fwd(self) -> list[str]:
+        f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
+        f += [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        return f
+
+    def _fields_bwd(self) -> list[str]:
+        f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
+        f += [f"gout{p}" for p in range(len(self.pops))]
+        f += [f"gf{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"gfr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"giext{p}" for p in range(len(self.pops))] + [f"gwin{w}" for w in range(len(self.widths))]
+        f += [f"grp{r}_{q}" for r, rule in enumerate(self.rules) for q in range(len(rule.params))]
+        f += [f"gs{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"gsr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        return f
+
+    # -- one step forward ---------------------------------------------------------------------------
+    def _pop_forward(self, p: int, save: bool) -> list[str]:
+        pop = self.pops[p]
+        prog, info = pop.prog, pop.info
+        pr = CPrinter(_names(prog, info["params"]))
+        row = f"(k * c->B + b) * {pop.N}"
+        L = ["{", f"    const int kind = c->kind[{p}]; const REAL_T slope = (REAL_T)c->slope[{p}]; (void)kind; (void)slope;",
+             f"    REAL_T *restrict Ic = t->I{p};", f"    const REAL_T *restrict iext = c->iext{p} + {row};",
+             f"    for (int64_t n = 0; n < {pop.N}; n++) Ic[n] = iext[n];"]
+        for r, rule in enumerate(self.rules):
+            if rule.pop != p:
+                continue
+            L += [f"    {{ /* s_pre . dW of {rule.name} */",
+                  f"        const REAL_T *restrict s = c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]};",
+                  f"        const REAL_T *restrict dW = cur + {self.off[('r', r, len(rule.state_scopes) - 1)]};",
+                  f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
+                  "            const REAL_T si = s[i];",
+                  "            if (si == 0) continue;",
+                  f"            const REAL_T *restrict row = dW + i * {rule.Q};",
+                  "            #pragma omp simd",
+                  f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * row[j];",
+                  "        }", "    }"]
+        L += [f"    REAL_T *restrict R{s} = cur + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
+        L += [f"        const REAL_T {prog.start[v]} = R{s}[n];" for s, v in enumerate(prog.state)]
+        L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
+        L += ["        const REAL_T I_in = Ic[n]; const REAL_T t_now = tnow; (void)t_now;"]
+        L += ["        " + ln for ln in native.neuron_step_lines(prog, info, pr)]
+        L += [f"        t->Y{p}[n] = {pr.sym(prog.out)};"]
+        if save:
+            L += [f"        c->out{p}[{row} + n] = {pr.sym(prog.out)};", f"        c->itot{p}[{row} + n] = I_in;"]
+        L += [f"        R{s}[n] = {pr.sym(prog.final[v])};" for s, v in enumerate(prog.state)]
+        L += ["    }", "}"]
+        return L
+
+    def _rule_forward(self, r: int) -> list[str]:
+        rule = self.rules[r]
+        n_start = len(rule.state_scopes)
+
+        def state_ref(k: int) -> str:
+            return f"cur[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+
+        def load(k: int, x: str, sc: Any) -> str:
+            return self._rule_input(r, k, x, state_ref)
+
+        nest = native.rule_forward_nest(rule.prog, rule.inputs, rule.scopes, rule.finals, load,
+                                        lambda k, f, sc: state_ref(k))
+        if nest is None:
+            raise KeyError(rule.name)
+        lines, jvals = nest
+        assert len(rule.finals) == n_start
+        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
+        L += [f"    REAL_T *S_{v} = t->r{r}f_{v};" for v in jvals]
+        L += ["    " + ln for ln in lines] + ["}"]
+        self.arrays_f[r] = jvals
+        return L
+
+    def _rule_input(self, r: int, k: int, x: str, state_ref: Any) -> str:
+        """C expression of the rule's input ``x`` (position ``k``) at row b, step k."""
+        rule = self.rules[r]
+        n_start = len(rule.state_scopes)
+        if k < n_start:
+            return state_ref(k)
+        if x == "W0":
+            return f"c->rp{r}_0[i * Q + j]"
+        if x == "s_pre":
+            return f"c->win{rule.src}[(k * c->B + b) * {self.widths[rule.src]} + i]"
+        if x == "s_post":
+            return f"t->Y{rule.pop}[j]"
+        if x == "t":
+            return "tnow"
+        if x in rule.mods:
+            w, lo, index = rule.mods[x]
+            return f"c->win{w}[(k * c->B + b) * {self.widths[w]} + {lo} + {RULE_ROW[index]}]"
+        q = next(q for q, (nm, _) in enumerate(rule.params) if nm == x)
+        return f"c->rp{r}_{q}[{_param_index(rule.params[q][1])}]"
+
+    # -- one step backward --------------------------------------------------------------------------
+    def _rule_backward(self, r: int) -> list[str]:
+        rule = self.rules[r]
+        n_start = len(rule.state_scopes)
+        start_of = {x: k for k, x in enumerate(rule.inputs[:n_start])}
+        final_of = {x: k for k, x in enumerate(rule.finals)}
+
+        def frame(base: str, k: int) -> str:
+            return f"{base}[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+
+        def load(x: str, sc: Any) -> str:
+            if x in start_of:
+                return frame("before", start_of[x])
+            if x in final_of and x not in rule.inputs:  # a saved output: the state after the step
+                return frame("after", final_of[x])
+            if x == "s_post":  # the population's output at step k, saved by the forward
+                return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+            return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
+
+        def seed(x: str, sc: Any) -> str:
+            return frame("bar", final_of[x])
+
+        def store(x: str, sc: Any, v: str) -> str:
+            if x in start_of:
+                return f"{frame('bar', start_of[x])} = {v};"
+            if x == "s_pre":
+                return f"t->SPB{r}[i] += {v};"
+            if x == "s_post":
+                return f"t->YB{rule.pop}[j] += {v};"
+            if x in rule.mods:
+                w, lo, index = rule.mods[x]
+                return f"c->gwin{w}[(k * c->B + b) * {self.widths[w]} + {lo} + {RULE_ROW[index]}] += {v};"
+            raise KeyError(x)
+
+        nest = native.rule_backward_nest(rule.prog, rule.inputs, rule.scopes, rule.saved_outputs, rule.recompute,
+                                         rule.adjoint, rule.seeds, rule.grads, load, seed, store)
+        if nest is None:
+            raise KeyError(rule.name)
+        lines, arrays, pbars = nest
+        self.arrays_b[r] = arrays
+        self.pbars[r] = [(buf, var, _param_size(next(sc for nm, sc in rule.params if nm == var), rule.P, rule.Q),
+                          next(q for q, (nm, _) in enumerate(rule.params) if nm == var)) for buf, var, _ in pbars]
+        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
+        L += [f"    REAL_T *S_{v} = t->r{r}b_{v};" for v in arrays]
+        L += [f"    REAL_T *restrict {buf} = t->r{r}_{buf};" for buf, *_ in self.pbars[r]]
+        L += ["    " + ln for ln in lines]
+        # a start whose bar is neither computed nor its final's: zero (the frame still holds the final's)
+        for k, x in enumerate(rule.inputs[:n_start]):
+            if x not in rule.grads and x not in rule.passthrough:
+                size = _size(rule.state_scopes[k], rule.P, rule.Q)
+                L.append(f"    for (int64_t q = 0; q < {size}; q++) bar[{self.off[('r', r, k)]} + q] = 0;")
+        L += ["}"]
+        return L
+
+    def _pop_backward(self, p: int) -> list[str]:
+        pop = self.pops[p]
+        prog, info = pop.prog, pop.info
+        plan = prog.adjoint_plan
+        pr = CPrinter(_names(prog, info["params"]))
+        start = [prog.start[v] for v in prog.state]
+        row = f"(k * c->B + b) * {pop.N}"
+        L = ["{", f"    const int kind = c->kind[{p}]; const REAL_T slope = (REAL_T)c->slope[{p}]; (void)kind; (void)slope;",
+             f"    REAL_T *restrict IB = t->IB{p};"]
+        L += [f"    const REAL_T *restrict R{s} = before + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    REAL_T *restrict BR{s} = bar + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
+        L += [f"        const REAL_T {v} = R{s}[n];" for s, v in enumerate(start)]
+        L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
+        L += [f"        const REAL_T I_in = c->itot{p}[{row} + n]; const REAL_T t_now = tnow; (void)t_now;"]
+        L += ["        " + ln for ln in native.neuron_step_lines(prog, info, pr)]
+        L += [f"        const REAL_T b_{v} = BR{s}[n]; (void)b_{v};" for s, v in enumerate(start)]
+        seed_code = {"g_out[k]": f"t->YB{p}[n]", **{f"b_{v}": f"b_{v}" for v in start}}
+        adj, new_b = native.neuron_adjoint_lines(prog, plan, start, pr, seed_code,
+                                                 lambda code: f"IB[n] = {code}; c->giext{p}[{row} + n] = IB[n];")
+        L += ["        " + ln for ln in adj]
+        L += [f"        BR{s}[n] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for s, v in enumerate(start)]
+        L += ["    }"]
+        for r, rule in enumerate(self.rules):  # the current s_pre . dW: bars of dW (at the step's start) and s_pre
+            if rule.pop != p:
+                continue
+            off = self.off[("r", r, len(rule.state_scopes) - 1)]
+            L += [f"    {{ /* s_pre . dW of {rule.name} */",
+                  f"        const REAL_T *restrict s = c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]};",
+                  f"        const REAL_T *restrict dW = before + {off};", f"        REAL_T *restrict gdW = bar + {off};",
+                  f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
+                  f"            const REAL_T si = s[i]; const REAL_T *restrict row = dW + i * {rule.Q};",
+                  f"            REAL_T *restrict grow = gdW + i * {rule.Q};", "            REAL_T acc = 0;",
+                  "            #pragma omp simd reduction(+:acc)",
+                  f"            for (int64_t j = 0; j < {rule.Q}; j++) {{ acc += row[j] * IB[j]; grow[j] += si * IB[j]; }}",
+                  f"            t->SPB{r}[i] += acc;", "        }", "    }"]
+        L += ["}"]
+        return [ln.replace("SURRK_SFX(", f"surrp{p}_SFX(kind, ") for ln in L]
+
+    # -- the translation unit -----------------------------------------------------------------------
+    def source(self) -> str:
+        self.arrays_f: dict[int, list[str]] = {}
+        self.arrays_b: dict[int, list[str]] = {}
+        self.pbars: dict[int, list[tuple[str, str, int, int]]] = {}
+        fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b, REAL_T *cur, int save) {",
+                    "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)save;"]
+        fwd_save, fwd_nosave = [], []
+        for p in range(len(self.pops)):
+            fwd_save += self._pop_forward(p, True)
+            fwd_nosave += self._pop_forward(p, False)
+        rules_f = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
+        fwd_step += ["    if (save) {"] + ["        " + ln for ln in fwd_save] + ["    } else {"]
+        fwd_step += ["        " + ln for ln in fwd_nosave] + ["    }"] + ["    " + ln for ln in rules_f] + ["}"]
+        bwd_step = ["static void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+                    "                         const REAL_T *before, const REAL_T *after, REAL_T *bar) {",
+                    "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)after;"]
+        for p, pop in enumerate(self.pops):
+            bwd_step.append(f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;")
+        for r, rule in enumerate(self.rules):
+            bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) t->SPB{r}[i] = 0;")
+        for r in reversed(range(len(self.rules))):
+            bwd_step += ["    " + ln for ln in self._rule_backward(r)]
+        for p in reversed(range(len(self.pops))):
+            bwd_step += ["    " + ln for ln in self._pop_backward(p)]
+        for r, rule in enumerate(self.rules):
+            w = rule.src
+            bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{w}[(k * c->B + b) * {self.widths[w]} + i] += t->SPB{r}[i];")
+        bwd_step.append("}")
+
+        text = "#include <math.h>\n#include <stdint.h>\n#include <stdlib.h>\n#include <string.h>\n#include <tgmath.h>\n"
+        for real, sfx in (("float", "f32"), ("double", "f64")):
+            unit = [native._HELPERS]
+            for p, pop in enumerate(self.pops):  # the surrogate of population p: its model's kind, or smooth
+                unit.append(f"static inline REAL_T surrp{p}_SFX(int kind, REAL_T x, REAL_T slope) "
+                            f"{{ return kind == 3 ? surr3_SFX(x, slope) : surr{pop.kind}_SFX(x, slope); }}")
+            unit += self._structs() + fwd_step + bwd_step + self._kernels()
+            text += "\n".join(unit).replace("REAL_T", real).replace("SFX", sfx) + "\n"
+        return text
+
+    def _structs(self) -> list[str]:
+        fields = list(dict.fromkeys(self._fields_fwd() + self._fields_bwd()))
+        L = ["struct ctx_SFX {", "    int64_t T, B;", f"    int kind[{max(1, len(self.pops))}];",
+             f"    double slope[{max(1, len(self.pops))}];"]
+        L += [f"    REAL_T *{f};" for f in fields] + ["};"]
+        L += ["struct tls_SFX {"] + [f"    REAL_T *{name};" for name, _ in self._scratch()] + ["};"]
+        return L
+
+    def _scratch(self) -> list[tuple[str, int]]:
+        """Per-thread arrays: (field, element count)."""
+        out = []
+        for p, pop in enumerate(self.pops):
+            out += [(f"I{p}", pop.N), (f"Y{p}", pop.N), (f"YB{p}", pop.N), (f"IB{p}", pop.N)]
+        for r, rule in enumerate(self.rules):
+            out.append((f"SPB{r}", rule.P))
+            out += [(f"r{r}f_{v}", rule.Q) for v in self.arrays_f.get(r, [])]
+            out += [(f"r{r}b_{v}", rule.Q) for v in self.arrays_b.get(r, [])]
+            out += [(f"r{r}_{buf}", size) for buf, _, size, _ in self.pbars.get(r, [])]
+        return out
+
+    def _ctx_init(self, fields: list[str]) -> list[str]:
+        L = ["struct ctx_SFX c; memset(&c, 0, sizeof c);", "c.T = T; c.B = B;"]
+        L += [f"c.kind[{p}] = (int)kinds[{p}]; c.slope[{p}] = slopes[{p}];" for p in range(len(self.pops))]
+        L += [f"c.{f} = (REAL_T *)p[{k}];" for k, f in enumerate(fields)]
+        return L
+
+    def _tls_alloc(self) -> list[str]:
+        L = ["struct tls_SFX t;"]
+        L += [f"t.{name} = (REAL_T *)calloc({size}, sizeof(REAL_T));" for name, size in self._scratch()]
+        return L
+
+    def _tls_free(self) -> list[str]:
+        return [f"free(t.{name});" for name, _ in self._scratch()]
+
+    def _load_frame(self, dst: str, prefix_p: str, prefix_r: str, zero_if_null: bool) -> list[str]:
+        """Copy row b of the state tensors ``<prefix><p>_<s>`` into the frame ``dst`` (zeros for a null pointer)."""
+        L = []
+        for key, off in self.off.items():
+            kind, i, s = key
+            size = self.pops[i].N if kind == "p" else _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
+            src = f"c.{prefix_p if kind == 'p' else prefix_r}{i}_{s}"
+            if zero_if_null:
+                L.append(f"if ({src}) memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size}); "
+                         f"else memset({dst} + {off}, 0, sizeof(REAL_T) * {size});")
+            else:
+                L.append(f"memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size});")
+        return L
+
+    def _store_frame(self, src: str, prefix_p: str, prefix_r: str) -> list[str]:
+        L = []
+        for key, off in self.off.items():
+            kind, i, s = key
+            size = self.pops[i].N if kind == "p" else _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
+            L.append(f"memcpy(c.{prefix_p if kind == 'p' else prefix_r}{i}_{s} + b * {size}, {src} + {off}, sizeof(REAL_T) * {size});")
+        return L
+
+    def _kernels(self) -> list[str]:
+        S = self.frame
+        sig = "(int64_t T, int64_t B, void **p, const int64_t *kinds, const double *slopes, int nt)"
+        fwd = [f"void {self.name}_fwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_fwd())]
+        fwd += ["    #pragma omp parallel num_threads(nt)", "    {"]
+        fwd += ["        " + ln for ln in self._tls_alloc()]
+        fwd += [f"        REAL_T *cur = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
+        fwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
+        fwd += ["            for (int64_t k = 0; k < T; k++) step_fwd_SFX(&c, &t, k, b, cur, 1);"]
+        fwd += ["            " + ln for ln in self._store_frame("cur", "f", "fr")]
+        fwd += ["        }", "        free(cur);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
+
+        bwd = [f"void {self.name}_bwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_bwd())]
+        bwd += ["    const int64_t K = (int64_t)ceil(sqrt((double)T)) > 0 ? (int64_t)ceil(sqrt((double)T)) : 1;",
+                "    const int64_t NS = (T + K - 1) / K;",
+                "    #pragma omp parallel num_threads(nt)", "    {"]
+        bwd += ["        " + ln for ln in self._tls_alloc()]
+        bwd += [f"        REAL_T *cur = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+                f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+                f"        REAL_T *CP = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
+                f"        REAL_T *SN = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (K + 1));",
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
+        bwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
+        bwd += ["            for (int64_t k = 0; k < (NS - 1) * K; k++) {",
+                f"                if (k % K == 0) memcpy(CP + (k / K) * {S}, cur, sizeof(REAL_T) * {S});",
+                "                step_fwd_SFX(&c, &t, k, b, cur, 0);", "            }",
+                f"            if (NS > 0) memcpy(CP + (NS - 1) * {S}, cur, sizeof(REAL_T) * {S});"]
+        bwd += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
+        bwd += ["            for (int64_t sg = NS - 1; sg >= 0; sg--) {",
+                "                const int64_t k0 = sg * K, k1 = k0 + K < T ? k0 + K : T;",
+                f"                memcpy(cur, CP + sg * {S}, sizeof(REAL_T) * {S});",
+                "                for (int64_t k = k0; k < k1; k++) {",
+                f"                    memcpy(SN + (k - k0) * {S}, cur, sizeof(REAL_T) * {S});",
+                "                    step_fwd_SFX(&c, &t, k, b, cur, 0);", "                }",
+                f"                memcpy(SN + (k1 - k0) * {S}, cur, sizeof(REAL_T) * {S});",
+                f"                for (int64_t k = k1 - 1; k >= k0; k--) step_bwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, bar);",
+                "            }"]
+        bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
+        bwd += ["        }", "        free(cur); free(bar); free(CP); free(SN);"]
+        for r in range(len(self.rules)):  # parameter bars: summed over the threads
+            for buf, _, size, q in self.pbars.get(r, []):
+                bwd += ["        #pragma omp critical", "        {",
+                        f"            for (int64_t q = 0; q < {size}; q++) c.grp{r}_{q}[q] += t.r{r}_{buf}[q];", "        }"]
+        bwd += ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
+        return fwd + bwd
+
+
+class NativeGroup(Native):
+    """The group kernel: ``forward`` / ``backward`` allocate outputs and gradients and call the C."""
+
+    def __init__(self, source: str | None, layout: dict[str, Any]) -> None:
+        super().__init__(source)
+        self.layout = layout
+
+    def call(self, fname: str, T: int, B: int, ptrs: list[Any], kinds: list[str], slopes: list[float]) -> None:  # type: ignore[override]
+        import torch
+
+        like = ptrs[0]
+        fn = getattr(self._lib, f"{fname}_{'f32' if like.dtype == torch.float32 else 'f64'}")
+        arr = (ctypes.c_void_p * len(ptrs))(*[None if t is None else t.data_ptr() for t in ptrs])
+        ks = (ctypes.c_int64 * max(1, len(kinds)))(*[KINDS.get(k, 0) for k in kinds])
+        ss = (ctypes.c_double * max(1, len(slopes)))(*slopes)
+        fn(ctypes.c_int64(T), ctypes.c_int64(B), arr, ks, ss, ctypes.c_int(torch.get_num_threads()))
+
+    def ready(self, kinds: list[str], *tensors: Any) -> bool:
+        """Whether the kernel may run: built, every population's surrogate kind compiled in (its model's or
+        smooth), every tensor a CPU float32/float64 one of one dtype."""
+        allowed = self.layout["kinds"]
+        if any(KINDS.get(k, -1) not in (allowed[p], KINDS["smooth"]) for p, k in enumerate(kinds)):
+            return False
+        return self.ok(*tensors, contiguous=False)
+
+
+def run(ng: NativeGroup, sgs: list[tuple[str, float]], tw: Any, iext: list[Any], wins: list[Any], qparams: list[list[Any]],
+        rparams: list[list[Any]], pstates: list[list[Any]], rstates: list[list[Any]]) -> list[Any]:
+    """The group over the window: per population its output window, then every final state (populations',
+    then rules', in the order given). ``iext``: per population the time-batched part of its current
+    ``[T, B, N]``; ``wins``: the windows the rules read (presynaptic spikes, modulators) ``[T, B, width]``;
+    ``qparams``: per population its neuron parameters; ``rparams``: per rule W0 then its parameters."""
+    flat = ([tw] + [x.contiguous() for x in iext] + [w.contiguous() for w in wins]
+            + [q.contiguous() for qs in qparams for q in qs] + [q.contiguous() for qs in rparams for q in qs]
+            + [s.contiguous() for ss in pstates for s in ss] + [s.contiguous() for ss in rstates for s in ss])
+    return list(_GroupFn.apply(ng, [k for k, _ in sgs], [float(s) for _, s in sgs], *flat))
+
+
+def _split(ng: NativeGroup, flat: tuple[Any, ...]) -> dict[str, list[Any]]:
+    lay = ng.layout
+    n_p, n_w = len(lay["pops"]), len(lay["widths"])
+    n_q = sum(p["params"] for p in lay["pops"])
+    n_r = sum(r["params"] for r in lay["rules"])
+    n_ps = sum(p["states"] for p in lay["pops"])
+    n_rs = sum(r["states"] for r in lay["rules"])
+    cuts = [1, n_p, n_w, n_q, n_r, n_ps, n_rs]
+    out, k = {}, 0
+    for name, n in zip(("tw", "iext", "wins", "q", "r", "ps", "rs"), cuts):
+        out[name] = list(flat[k:k + n])
+        k += n
+    return out
+
+
+class _GroupFn:
+    """Wrapped lazily into a torch.autograd.Function (torch imports only where used)."""
+
+    _fn: Any = None
+
+    @classmethod
+    def apply(cls, *args: Any) -> Any:
+        if cls._fn is None:
+            cls._fn = _make_fn()
+        return cls._fn.apply(*args)
+
+
+def _make_fn() -> Any:
+    import torch
+
+    class GroupFn(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx, ng: NativeGroup, kinds: list[str], slopes: list[float], *flat: Any) -> Any:  # type: ignore[override]
+            parts = _split(ng, flat)
+            tw = parts["tw"][0]
+            T, B = tw.shape[0], tw.shape[1] if tw.dim() > 1 else 1
+            like = parts["iext"][0]
+            outs = [like.new_empty((T, B, p["N"])) for p in ng.layout["pops"]]
+            itot = [like.new_empty((T, B, p["N"])) for p in ng.layout["pops"]]
+            finals = [torch.empty_like(s) for s in parts["ps"] + parts["rs"]]
+            inputs = [tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["ps"] + parts["rs"]
+            ng.call(f"{ng.layout['name']}_fwd", T, B, inputs + outs + itot + finals, kinds, slopes)
+            ctx.ng, ctx.kinds, ctx.slopes, ctx.T, ctx.B = ng, kinds, slopes, T, B
+            ctx.save_for_backward(*inputs, *outs, *itot)
+            return tuple(outs + finals)
+
+        @staticmethod
+        def backward(ctx, *grads: Any) -> Any:  # type: ignore[override]
+            ng: NativeGroup = ctx.ng
+            saved = ctx.saved_tensors
+            n_p = len(ng.layout["pops"])
+            n_in = len(saved) - 2 * n_p
+            parts = _split(ng, saved[:n_in])
+            g_out = [None if g is None else g.contiguous() for g in grads[:n_p]]
+            g_fin = [None if g is None else g.contiguous() for g in grads[n_p:]]
+            g_iext = [torch.zeros_like(x) for x in parts["iext"]]
+            g_wins = [torch.zeros_like(x) for x in parts["wins"]]
+            g_r = [torch.zeros_like(x) for x in parts["r"]]
+            g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"]]
+            ptrs = list(saved) + g_out + g_fin + g_iext + g_wins + g_r + g_st
+            ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, ptrs, ctx.kinds, ctx.slopes)
+            return (None, None, None, None, *g_iext, *g_wins, *([None] * len(parts["q"])), *g_r, *g_st)
+
+    return GroupFn
