@@ -131,10 +131,11 @@ def rule_expressions(symbols: list[str], depth: int) -> st.SearchStrategy[str]:
 
 
 @st.composite
-def rule_specs(draw) -> str:
-    pre = ["x_pre", "s_pre", "g"]
-    post = ["x_post", "s_post", "M", "g"]
-    syn = pre + post + ["E", "lr", "W"]
+def rule_specs(draw, index: str = "post") -> str:
+    """A random rule; its modulator ``M`` per post- (or pre-) synaptic neuron, read on that side only."""
+    pre = ["x_pre", "s_pre", "g"] + (["M"] if index == "pre" else [])
+    post = ["x_post", "s_post", "g"] + (["M"] if index == "post" else [])
+    syn = list(dict.fromkeys(pre + post + ["M", "E", "lr", "W"]))
     e_pre = draw(rule_expressions(pre, 2))
     e_post = draw(rule_expressions(post, 2))
     e_syn = draw(rule_expressions(syn, 2))
@@ -148,16 +149,18 @@ rules:
       g: {{value: 0.8, learnable: true}}
       lr: {{scope: synapse, init: {{dist: uniform, low: 0.0, high: 0.5}}, learnable: true}}
     modulators:
-      M: {{index: post}}
+      M: {{index: {index}}}
     state:
       x_pre: {{scope: pre}}
       x_post: {{scope: post}}
       E: {{scope: synapse}}
+      q: {{scope: post}}
     update:
+      - q = 0.5 * s_post + 0.1 * x_post
       - x_pre = clip(g * x_pre + s_pre + 0.1 * {e_pre}, -3, 3)
       - x_post = clip(g * x_post + s_post + 0.1 * {e_post}, -3, 3)
       - E = clip(g * E + lr * {e_syn}, -3, 3)
-      - W = clip(W + 0.05 * M * E + 0.01 * {e_w}, -2, 2)
+      - W = clip(W + 0.05 * M * E + 0.01 * {e_w} + 0.02 * q, -2, 2)
 network:
   inputs:
     x: {{size: 3}}
@@ -242,3 +245,84 @@ def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path
     assert gp1.keys() == gp0.keys()
     for k in gp0:
         torch.testing.assert_close(gp1[k], gp0[k], rtol=1e-10, atol=1e-12, msg=lambda m: f"{k}: {m}\n{spec}")
+
+
+def _two_plastic(spec: str, index: str) -> str:
+    """The random rule on two plastic projections into two stepped populations, one of which also has a
+    non-plastic input; the modulator per pre- or post-synaptic neuron."""
+    head = spec.split("network:")[0]
+    m_b, m_c = ("m[0:4]", "m[4:8]") if index == "pre" else ("m[0:3]", "m[3:5]")
+    return head + f"""network:
+  inputs:
+    x: {{size: 3}}
+    m: {{size: 8}}
+  populations:
+    a: {{model: lif, size: 4}}
+    b: {{model: lif, size: 3}}
+    c: {{model: lif, size: 2}}
+  readouts:
+    y: {{model: li, size: 2, params: {{beta: 0.5}}}}
+  projections:
+    - {{from: x, to: a, weight: {{dist: uniform, low: 0.0, high: 1.5}}}}
+    - {{name: p1, from: a, to: b, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
+    - {{name: p2, from: a, to: c, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
+    - {{from: x, to: b, weight: {{dist: uniform, low: -0.5, high: 0.5}}}}
+    - {{from: b, to: y}}
+    - {{from: c, to: y}}
+  routes:
+    - {{from: "{m_b}", to: p1.M}}
+    - {{from: "{m_c}", to: p2.M}}
+  outputs:
+    y: y
+"""
+
+
+@settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post"]), smooth=st.booleans(),
+       T=st.sampled_from([1, 2, 5, 7]), keep=st.booleans())
+def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, keep: bool,
+                                   tmp_path_factory, monkeypatch) -> None:
+    """The stepped group as one C kernel per batch row (backends/torch/native_group.py) against the eager
+    stepped loop: outputs, final states and the gradients of parameters, inputs and start states, from random
+    start states, with the backward's checkpoints kept by the forward or recomputed."""
+    from snnspec.backends.torch import native_group
+
+    spec = data.draw(rule_specs(index))
+    path: Path = tmp_path_factory.mktemp("group") / "group.yaml"
+    path.write_text(_two_plastic(spec, index))
+    model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)
+    if not _native_used(model):
+        pytest.skip("no C compiler: the native kernels are not built")
+    monkeypatch.setattr(native_group, "CHECKPOINT_BYTES", (1 << 30) if keep else 0)
+    calls: list[str] = []
+    original = native_group.NativeGroup.call
+    monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
+    g = torch.Generator().manual_seed(seed)
+    B = 3
+    X = {"x": torch.rand(T, B, 3, generator=g, dtype=torch.float64) * 2.0,
+         "m": torch.randn(T, B, 8, generator=g, dtype=torch.float64)}
+    w = torch.randn(T, B, 2, generator=g, dtype=torch.float64)
+    start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
+    results = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model.zero_grad()
+        xs = {k: v.clone().requires_grad_(True) for k, v in X.items()}
+        st0 = {k: v.clone().requires_grad_(k != "t") for k, v in start.items()}
+        out, st1 = model.run(xs, st0, outputs=("y", "b", "c"))
+        loss = (out["y"] * w).sum() + sum((v * (i + 1) * 0.1).sum() for i, (k, v) in enumerate(st1.items()) if k != "t")
+        loss.backward()
+        grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+        grads.update({f"input {k}": v.grad.clone() for k, v in xs.items()})
+        grads.update({f"start {k}": v.grad.clone() for k, v in st0.items() if v.grad is not None})
+        results.append(({k: v.detach() for k, v in out.items()}, {k: v.detach() for k, v in st1.items()}, grads))
+        if native == "1":
+            assert calls == ["group_fwd", "group_bwd"], calls  # the group ran in C
+    (o1, s1, g1), (o0, s0, g0) = results
+    for k in o0:
+        torch.testing.assert_close(o1[k], o0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"output {k}: {m}\n{spec}")
+    for k in s0:
+        torch.testing.assert_close(s1[k], s0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"state {k}: {m}\n{spec}")
+    for k in g0.keys() | g1.keys():  # the kernel hands back a zero where autograd has none (a start nothing reads)
+        ref = g0.get(k, torch.zeros_like(g1[k]) if k in g1 else None)
+        torch.testing.assert_close(g1.get(k, torch.zeros_like(ref)), ref, rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}\n{spec}")

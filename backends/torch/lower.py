@@ -981,7 +981,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     source = ng.group_source("group", gpops, grules, widths)
     if source is None:
         return None
-    layout = {"name": "group", "kinds": [p.kind for p in gpops], "widths": widths,
+    layout = {"name": "group", "kinds": [p.kind for p in gpops], "widths": widths, "frame": ng.frame_size(gpops, grules),
               "pops": [{"N": p.N, "params": len(p.params), "states": len(p.prog.state)} for p in gpops],
               "rules": [{"params": len(r.params), "states": len(r.state_scopes)} for r in grules]}
     lst = lambda xs: "[" + ", ".join(xs) + "]"  # noqa: E731

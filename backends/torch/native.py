@@ -585,7 +585,8 @@ def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], sav
     body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in L["j"]]
     body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + ln for ln in init["j"]] + ["}"]
     body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in L["i"] + init["i"]]
-    # (no ``omp simd`` on this loop: measured slower than gcc's scalar code here, 6.7 against 4.0 ms a step)
+    # (no ``omp simd`` on this loop: measured slower than gcc's scalar code, 6.7 against 4.0 ms a step streaming
+    # from memory; in the group kernel, the row in cache, no faster either: 50-70 against 50-57 ms a backward)
     body += ["    for (int64_t j = 0; j < Q; j++) {"] + [f"        const REAL_T {v} = A_{v}[j];" for v in jvals]
     body += ["        " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
     body += ["    }"] + ["    " + ln for ln in T["i"] + W["i"]] + ["}"]

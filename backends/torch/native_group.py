@@ -80,6 +80,12 @@ def _param_index(sc: str) -> str:
     return {"": "0", "i": "i", "j": "j", "ij": "i * Q + j"}[sc]
 
 
+def frame_size(pops: list[GroupPop], rules: list[GroupRule]) -> int:
+    """Elements of one row's state frame: every population state, every rule state and dW."""
+    return (sum(p.N * len(p.prog.state) for p in pops)
+            + sum(_size(sc, r.P, r.Q) for r in rules for sc in r.state_scopes))
+
+
 def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int]) -> str | None:
     """C of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>``, or None where a printer does not know something.
 
@@ -126,11 +132,11 @@ class _Printer:
         f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
         f += [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
-        return f
+        return f + ["cp"]
 
     def _fields_bwd(self) -> list[str]:
         f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
-        f += [f"gout{p}" for p in range(len(self.pops))]
+        f += ["cp"] + [f"gout{p}" for p in range(len(self.pops))]
         f += [f"gf{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"gfr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
         f += [f"giext{p}" for p in range(len(self.pops))] + [f"gwin{w}" for w in range(len(self.widths))]
@@ -153,7 +159,7 @@ class _Printer:
                 continue
             L += [f"    {{ /* s_pre . dW of {rule.name} */",
                   f"        const REAL_T *restrict s = c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]};",
-                  f"        const REAL_T *restrict dW = cur + {self.off[('r', r, len(rule.state_scopes) - 1)]};",
+                  f"        const REAL_T *restrict dW = in + {self.off[('r', r, len(rule.state_scopes) - 1)]};",
                   f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
                   "            const REAL_T si = s[i];",
                   "            if (si == 0) continue;",
@@ -161,7 +167,8 @@ class _Printer:
                   "            #pragma omp simd",
                   f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * row[j];",
                   "        }", "    }"]
-        L += [f"    REAL_T *restrict R{s} = cur + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    const REAL_T *restrict R{s} = in + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    REAL_T *restrict O{s} = out + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
         L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
         L += [f"        const REAL_T {prog.start[v]} = R{s}[n];" for s, v in enumerate(prog.state)]
         L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
@@ -170,7 +177,7 @@ class _Printer:
         L += [f"        t->Y{p}[n] = {pr.sym(prog.out)};"]
         if save:
             L += [f"        c->out{p}[{row} + n] = {pr.sym(prog.out)};", f"        c->itot{p}[{row} + n] = I_in;"]
-        L += [f"        R{s}[n] = {pr.sym(prog.final[v])};" for s, v in enumerate(prog.state)]
+        L += [f"        O{s}[n] = {pr.sym(prog.final[v])};" for s, v in enumerate(prog.state)]
         L += ["    }", "}"]
         return L
 
@@ -178,14 +185,14 @@ class _Printer:
         rule = self.rules[r]
         n_start = len(rule.state_scopes)
 
-        def state_ref(k: int) -> str:
-            return f"cur[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+        def state_ref(frame: str, k: int) -> str:
+            return f"{frame}[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
 
         def load(k: int, x: str, sc: Any) -> str:
-            return self._rule_input(r, k, x, state_ref)
+            return self._rule_input(r, k, x, lambda k: state_ref("in", k))
 
         nest = native.rule_forward_nest(rule.prog, rule.inputs, rule.scopes, rule.finals, load,
-                                        lambda k, f, sc: state_ref(k))
+                                        lambda k, f, sc: state_ref("out", k))
         if nest is None:
             raise KeyError(rule.name)
         lines, jvals = nest
@@ -314,7 +321,8 @@ class _Printer:
         self.arrays_f: dict[int, list[str]] = {}
         self.arrays_b: dict[int, list[str]] = {}
         self.pbars: dict[int, list[tuple[str, str, int, int]]] = {}
-        fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b, REAL_T *cur, int save) {",
+        fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+                    "                         const REAL_T *restrict in, REAL_T *restrict out, int save) {",
                     "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)save;"]
         fwd_save, fwd_nosave = [], []
         for p in range(len(self.pops)):
@@ -406,45 +414,50 @@ class _Printer:
         return L
 
     def _kernels(self) -> list[str]:
+        """The forward (rows in parallel, two frames used in turn; with ``cp`` it keeps each row's frame every K
+        steps) and the backward (checkpoints from ``cp`` or recomputed, then segment by segment backwards)."""
         S = self.frame
-        sig = "(int64_t T, int64_t B, void **p, const int64_t *kinds, const double *slopes, int nt)"
+        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
         fwd = [f"void {self.name}_fwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_fwd())]
-        fwd += ["    #pragma omp parallel num_threads(nt)", "    {"]
+        fwd += ["    const int64_t NS = (T + K - 1) / K;", "    #pragma omp parallel num_threads(nt)", "    {"]
         fwd += ["        " + ln for ln in self._tls_alloc()]
-        fwd += [f"        REAL_T *cur = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
+        fwd += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
+                "            REAL_T *cur = fa, *nxt = fb;"]
         fwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
-        fwd += ["            for (int64_t k = 0; k < T; k++) step_fwd_SFX(&c, &t, k, b, cur, 1);"]
+        fwd += ["            for (int64_t k = 0; k < T; k++) {",
+                f"                if (c.cp && k % K == 0) memcpy(c.cp + (b * NS + k / K) * {S}, cur, sizeof(REAL_T) * {S});",
+                "                step_fwd_SFX(&c, &t, k, b, cur, nxt, 1);",
+                "                REAL_T *sw = cur; cur = nxt; nxt = sw;", "            }"]
         fwd += ["            " + ln for ln in self._store_frame("cur", "f", "fr")]
-        fwd += ["        }", "        free(cur);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
+        fwd += ["        }", "        free(fa); free(fb);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
 
         bwd = [f"void {self.name}_bwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_bwd())]
-        bwd += ["    const int64_t K = (int64_t)ceil(sqrt((double)T)) > 0 ? (int64_t)ceil(sqrt((double)T)) : 1;",
-                "    const int64_t NS = (T + K - 1) / K;",
-                "    #pragma omp parallel num_threads(nt)", "    {"]
+        bwd += ["    const int64_t NS = (T + K - 1) / K;", "    #pragma omp parallel num_threads(nt)", "    {"]
         bwd += ["        " + ln for ln in self._tls_alloc()]
-        bwd += [f"        REAL_T *cur = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+        bwd += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
                 f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-                f"        REAL_T *CP = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
+                f"        REAL_T *CPt = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
                 f"        REAL_T *SN = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (K + 1));",
-                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
-        bwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
-        bwd += ["            for (int64_t k = 0; k < (NS - 1) * K; k++) {",
-                f"                if (k % K == 0) memcpy(CP + (k / K) * {S}, cur, sizeof(REAL_T) * {S});",
-                "                step_fwd_SFX(&c, &t, k, b, cur, 0);", "            }",
-                f"            if (NS > 0) memcpy(CP + (NS - 1) * {S}, cur, sizeof(REAL_T) * {S});"]
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
+                f"            REAL_T *CP = c.cp ? c.cp + b * NS * {S} : CPt;",
+                "            if (!c.cp) {  /* the checkpoints, recomputed from the start state */",
+                "                REAL_T *cur = fa, *nxt = fb;"]
+        bwd += ["                " + ln for ln in self._load_frame("cur", "s", "sr", False)]
+        bwd += ["                for (int64_t k = 0; k < (NS - 1) * K; k++) {",
+                f"                    if (k % K == 0) memcpy(CP + (k / K) * {S}, cur, sizeof(REAL_T) * {S});",
+                "                    step_fwd_SFX(&c, &t, k, b, cur, nxt, 0);",
+                "                    REAL_T *sw = cur; cur = nxt; nxt = sw;", "                }",
+                f"                if (NS > 0) memcpy(CP + (NS - 1) * {S}, cur, sizeof(REAL_T) * {S});", "            }"]
         bwd += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
         bwd += ["            for (int64_t sg = NS - 1; sg >= 0; sg--) {",
                 "                const int64_t k0 = sg * K, k1 = k0 + K < T ? k0 + K : T;",
-                f"                memcpy(cur, CP + sg * {S}, sizeof(REAL_T) * {S});",
-                "                for (int64_t k = k0; k < k1; k++) {",
-                f"                    memcpy(SN + (k - k0) * {S}, cur, sizeof(REAL_T) * {S});",
-                "                    step_fwd_SFX(&c, &t, k, b, cur, 0);", "                }",
-                f"                memcpy(SN + (k1 - k0) * {S}, cur, sizeof(REAL_T) * {S});",
+                f"                memcpy(SN, CP + sg * {S}, sizeof(REAL_T) * {S});",
+                f"                for (int64_t k = k0; k < k1; k++) step_fwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, 0);",
                 f"                for (int64_t k = k1 - 1; k >= k0; k--) step_bwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, bar);",
                 "            }"]
         bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
-        bwd += ["        }", "        free(cur); free(bar); free(CP); free(SN);"]
+        bwd += ["        }", "        free(fa); free(fb); free(bar); free(CPt); free(SN);"]
         for r in range(len(self.rules)):  # parameter bars: summed over the threads
             for buf, _, size, q in self.pbars.get(r, []):
                 bwd += ["        #pragma omp critical", "        {",
@@ -459,8 +472,10 @@ class NativeGroup(Native):
     def __init__(self, source: str | None, layout: dict[str, Any]) -> None:
         super().__init__(source)
         self.layout = layout
+        self._pool: list[Any] = []  # checkpoint buffers whose backward has run
 
     def call(self, fname: str, T: int, B: int, ptrs: list[Any], kinds: list[str], slopes: list[float]) -> None:  # type: ignore[override]
+        """Run ``<fname>_<f32|f64>`` (segments of K = ⌈√T⌉ steps) on the tensors ``ptrs`` (None: a null pointer)."""
         import torch
 
         like = ptrs[0]
@@ -468,7 +483,20 @@ class NativeGroup(Native):
         arr = (ctypes.c_void_p * len(ptrs))(*[None if t is None else t.data_ptr() for t in ptrs])
         ks = (ctypes.c_int64 * max(1, len(kinds)))(*[KINDS.get(k, 0) for k in kinds])
         ss = (ctypes.c_double * max(1, len(slopes)))(*slopes)
-        fn(ctypes.c_int64(T), ctypes.c_int64(B), arr, ks, ss, ctypes.c_int(torch.get_num_threads()))
+        fn(ctypes.c_int64(T), ctypes.c_int64(B), ctypes.c_int64(segment(T)), arr, ks, ss, ctypes.c_int(torch.get_num_threads()))
+
+    def take(self, n: int, like: Any) -> Any:
+        """A buffer of ``n`` elements like ``like``: a returned one if one fits (a fresh one of this size would
+        page-fault on every window: it is above glibc's largest mmap threshold), else a new one."""
+        for k, buf in enumerate(self._pool):
+            if buf.numel() == n and buf.dtype == like.dtype and buf.device == like.device:
+                return self._pool.pop(k)
+        return like.new_empty(n)
+
+    def give(self, buf: Any) -> None:
+        """Return a buffer from ``take`` once its backward has run (one kept per size)."""
+        if not any(b.numel() == buf.numel() and b.dtype == buf.dtype for b in self._pool):
+            self._pool.append(buf)
 
     def ready(self, kinds: list[str], *tensors: Any) -> bool:
         """Whether the kernel may run: built, every population's surrogate kind compiled in (its model's or
@@ -477,6 +505,16 @@ class NativeGroup(Native):
         if any(KINDS.get(k, -1) not in (allowed[p], KINDS["smooth"]) for p, k in enumerate(kinds)):
             return False
         return self.ok(*tensors, contiguous=False)
+
+
+#: the forward keeps the backward's checkpoints (one row frame per K steps per sample) up to this many bytes; beyond
+#: it the backward recomputes them (at batch 2048 keeping 1 GB of them was no faster: 2.27 against 2.19 s a window)
+CHECKPOINT_BYTES = 256 << 20
+
+
+def segment(T: int) -> int:
+    """K = ⌈√T⌉: the backward keeps T / K checkpoints and K + 1 frames per row."""
+    return max(1, math.isqrt(T - 1) + 1) if T > 1 else 1
 
 
 def run(ng: NativeGroup, sgs: list[tuple[str, float]], tw: Any, iext: list[Any], wins: list[Any], qparams: list[list[Any]],
@@ -532,8 +570,13 @@ def _make_fn() -> Any:
             itot = [like.new_empty((T, B, p["N"])) for p in ng.layout["pops"]]
             finals = [torch.empty_like(s) for s in parts["ps"] + parts["rs"]]
             inputs = [tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["ps"] + parts["rs"]
-            ng.call(f"{ng.layout['name']}_fwd", T, B, inputs + outs + itot + finals, kinds, slopes)
+            # the row frames every K steps, for the backward, where they fit the budget (else it recomputes them)
+            n_cp = B * -(-T // segment(T)) * ng.layout["frame"]
+            keep = any(ctx.needs_input_grad) and n_cp * like.element_size() <= CHECKPOINT_BYTES
+            cp = ng.take(n_cp, like) if keep else None
+            ng.call(f"{ng.layout['name']}_fwd", T, B, inputs + outs + itot + finals + [cp], kinds, slopes)
             ctx.ng, ctx.kinds, ctx.slopes, ctx.T, ctx.B = ng, kinds, slopes, T, B
+            ctx.cp = cp
             ctx.save_for_backward(*inputs, *outs, *itot)
             return tuple(outs + finals)
 
@@ -550,8 +593,11 @@ def _make_fn() -> Any:
             g_wins = [torch.zeros_like(x) for x in parts["wins"]]
             g_r = [torch.zeros_like(x) for x in parts["r"]]
             g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"]]
-            ptrs = list(saved) + g_out + g_fin + g_iext + g_wins + g_r + g_st
+            ptrs = list(saved) + [ctx.cp] + g_out + g_fin + g_iext + g_wins + g_r + g_st
             ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, ptrs, ctx.kinds, ctx.slopes)
+            if ctx.cp is not None:
+                ng.give(ctx.cp)
+                ctx.cp = None
             return (None, None, None, None, *g_iext, *g_wins, *([None] * len(parts["q"])), *g_r, *g_st)
 
     return GroupFn
