@@ -326,10 +326,52 @@ def test_native_kernels_fall_back_without_a_compiler(tmp_path: Path, monkeypatch
     """No C compiler: one warning, then the eager loops, with the same results as SNNSPEC_NATIVE=0."""
     monkeypatch.setenv("SNNSPEC_CACHE", str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
-    model = snnspec.load(SPECS / "sma_nonplastic.yaml", dtype=torch.float64)
     x = {"obs": torch.randn(5, 2, 48, dtype=torch.float64), "privileged": torch.randn(5, 2, 4, dtype=torch.float64)}
-    with pytest.warns(UserWarning, match="native neuron kernels unavailable"):
-        out, _ = model.run(x, model.init_state(2), outputs=("action",))
-    monkeypatch.setenv("SNNSPEC_NATIVE", "0")
-    ref, _ = model.run(x, model.init_state(2), outputs=("action",))
-    torch.testing.assert_close(out["action"], ref["action"], rtol=0, atol=0)
+    for spec in ("sma_nonplastic.yaml", "sma.yaml"):  # neuron windows; and the plastic group (native_group.py)
+        monkeypatch.delenv("SNNSPEC_NATIVE", raising=False)
+        model = snnspec.load(SPECS / spec, dtype=torch.float64)
+        with pytest.warns(UserWarning, match="native .*kernels unavailable"):
+            out, _ = model.run(x, model.init_state(2), outputs=("action",))
+        monkeypatch.setenv("SNNSPEC_NATIVE", "0")
+        ref, _ = model.run(x, model.init_state(2), outputs=("action",))
+        torch.testing.assert_close(out["action"], ref["action"], rtol=0, atol=0)
+
+
+def test_sma_plastic_group_runs_in_c_and_equals_eager(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The paper's network: its stepped group (h3 and the plastic projection) runs as the group kernel, and its
+    outputs, final state and every gradient equal the eager stepped loop's."""
+    from snnspec.backends.torch import native_group
+
+    model = snnspec.load(SPECS / "sma.yaml", dtype=torch.float64)
+    if _group_kernel(model).lib() is None:
+        pytest.skip("no C compiler: the native kernels are not built")
+    calls: list[str] = []
+    original = native_group.NativeGroup.call
+    monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
+    g = torch.Generator().manual_seed(3)
+    T, B = 12, 3
+    x = {"obs": torch.randn(T, B, 48, generator=g, dtype=torch.float64) * 2,
+         "privileged": torch.randn(T, B, 4, generator=g, dtype=torch.float64)}
+    w = torch.randn(T, B, 12, generator=g, dtype=torch.float64)
+    results = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model.zero_grad()
+        out, st = model.run(x, model.init_state(B), outputs=("action", "h3"))
+        ((out["action"] * w).sum() + model.trace_penalty(st)).backward()
+        results.append((out, st, {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}))
+    assert calls == ["group_fwd", "group_bwd"]
+    (o1, s1, g1), (o0, s0, g0) = results
+    for k in o0:
+        torch.testing.assert_close(o1[k], o0[k], rtol=1e-12, atol=1e-12)
+    for k in s0:
+        torch.testing.assert_close(s1[k].detach(), s0[k].detach(), rtol=1e-12, atol=1e-12)
+    assert g1.keys() == g0.keys() and "plastic__lr" in {k.split(".")[-1] for k in g0}
+    for k in g0:
+        torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
+
+
+def _group_kernel(model):
+    import sys
+
+    return sys.modules[type(model).__module__].NATIVE_group
