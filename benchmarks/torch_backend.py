@@ -16,9 +16,12 @@ each per round, for --runs rounds (a shared machine's drifting speed then hits a
   floor     the same Linear shapes with ReLU over all T*B rows at once: the matrix-multiply floor
   plastic   specs/sma.yaml (the 128 -> 64 projection plastic) in snnspec, same batch; its peak memory is
             measured for one window at --big-batch in a separate process
+  plastic_floor  the floor plus the plastic network's encoder mu (its own module) over all T*B rows: the
+            matmuls the plastic network does before any plasticity
 
 Ends with one JSON line. Ratios: vs_snntorch = snntorch_ms / snnspec_ms (> 1: snnspec faster), vs_norse
-likewise, vs_floor = snnspec_ms / floor_ms, plastic_vs_nonplastic = plastic_ms / snnspec_ms.
+likewise, vs_floor = snnspec_ms / floor_ms, plastic_vs_nonplastic = plastic_ms / snnspec_ms, and for context
+plastic_vs_plastic_floor = plastic_ms / plastic_floor_ms, plastic_floor_vs_nonplastic.
 Goals (issue 3): vs_snntorch >= 2, vs_norse > 1, vs_floor <= 1.25, plastic_vs_nonplastic <= 2,
 plastic_peak_mb <= 4096 at batch 2048. A contender that cannot run is reported as null with the reason.
 """
@@ -104,7 +107,6 @@ class Result:
     rates: list[float] | None = None  # spike rate of h1, h2, h3 in that forward
     note: str = ""
     copied: bool = False  # snnspec only: whether the shared weights went into its projections
-    synapses: int = 0  # plastic only: plastic synapses per sample
     iteration: Callable[[], None] | None = None  # one forward + backward, ready to time
 
     @property
@@ -294,31 +296,10 @@ def bench_snnspec(args, x, target, weights) -> Result:
     return res
 
 
-# Minimal memory traffic of one step of the plastic projection, in synapse-tensor passes [B, pre, post] (fp32):
-# forward reads and writes E+, E-, dW (6) and the current reads dW (1); backward reads the saved E+, E- (2),
-# reads and writes the bars of E+, E-, dW (6) and adds the current's outer product into dW's bar (2).
-PLASTIC_PASSES_PER_STEP = 17
-
-
-def memory_bandwidth_gbs(device: str, mib: int = 64, runs: int = 50) -> float | None:
-    """Streaming bandwidth of `c = a + b` on mib-MiB float32 arrays (larger than the caches), GB/s; CPU only."""
-    if device != "cpu":
-        return None
-    n = (mib << 20) // 4
-    a, b, c = torch.rand(n), torch.rand(n), torch.empty(n)
-    times = []
-    for _ in range(runs + 3):
-        t0 = time.perf_counter()
-        torch.add(a, b, out=c)
-        times.append(time.perf_counter() - t0)
-    return 3 * n * 4 / statistics.median(times[3:]) / 1e9
-
-
 def bench_plastic(args, x, target, weights) -> Result:
     res = Result("plastic", note=f"{PLASTIC_SPEC.relative_to(ROOT)}, backend torch")
     model = load_snnspec(PLASTIC_SPEC, args.device)
     res.copied = copy_weights_into(model, weights)
-    res.synapses = int(model.META["synapse_elements"])
     res.note += "" if res.copied else " (its own weights: projections not found by shape)"
     forward = snnspec_forward(model, spec_inputs(model, PLASTIC_SPEC, x, args.seed), args.batch)
     res.iteration = fwd_bwd(model, forward, target, args.warmup)
@@ -486,6 +467,28 @@ def bench_floor(args, x, target, weights) -> Result:
     return res
 
 
+def bench_plastic_floor(args, x, target, weights) -> Result:
+    """The floor's matmuls plus the plastic network's own encoder mu (its module, copied from the compiled
+    sma.yaml) over all T*B rows: what the plastic network costs at least before any plasticity."""
+    import copy
+
+    mu = copy.deepcopy(load_snnspec(PLASTIC_SPEC, args.device).mods["mu"])
+    net = nn.Sequential(*(m for i, o, w in zip(SIZES[:-1], SIZES[1:], weights) for m in (linear(i, o, w), nn.ReLU())))[:-1]
+    both = nn.ModuleList([net, mu])
+    rows, flat_target = x.reshape(-1, SIZES[0]), target.reshape(-1, SIZES[-1])
+    gen = torch.Generator().manual_seed(args.seed + 2)
+    n_priv = mu.net[0].in_features
+    priv = torch.randn(rows.shape[0], n_priv, generator=gen).to(args.device)
+
+    def forward():
+        return net(rows) + mu(priv).mean(-1, keepdim=True)  # mu's output reaches the loss: its backward runs
+
+    res = Result("plastic_floor", note=f"the floor + mu MLP {n_priv}-{'-'.join(str(m.out_features) for m in mu.net if isinstance(m, nn.Linear))} "
+                                       f"over {rows.shape[0]} rows")
+    res.iteration = fwd_bwd(both, forward, flat_target, args.warmup)
+    return res
+
+
 # ------------------------------------------------------------------------------------------------- main
 
 
@@ -541,6 +544,7 @@ def main() -> None:
         results[name] = skipped if args.skip_peers else attempt(name, fn, args, x, target, weights)
     results["floor"] = attempt("floor", bench_floor, args, x, target, weights)
     results["plastic"] = attempt("plastic", bench_plastic, args, x, target, weights)
+    results["plastic_floor"] = attempt("plastic_floor", bench_plastic_floor, args, x, target, weights)
     busy0, wall0 = cpu_busy_s(), time.perf_counter()
     time_round_robin([r for r in results.values() if r.iteration is not None], args)
     # CPU that other processes used during the timed rounds, in cores on average: it inflates every time.
@@ -550,12 +554,6 @@ def main() -> None:
         {"reason": "snnspec unavailable"} if results["plastic"].reason else measure_plastic_peak(args))
 
     ms = {name: (round(r.ms, 2) if r.ms is not None else None) for name, r in results.items()}
-    # what the plastic projection's minimal memory traffic alone costs at this machine's streaming bandwidth
-    bandwidth = memory_bandwidth_gbs(args.device)
-    floor_ms = None
-    if bandwidth and results["plastic"].iteration is not None and results["plastic"].synapses:
-        elements = args.batch * results["plastic"].synapses  # per-sample plastic synapses (128 x 64 in sma.yaml)
-        floor_ms = round(PLASTIC_PASSES_PER_STEP * elements * 4 * args.steps / (bandwidth * 1e9) * 1000, 1)
     summary = {
         "snnspec_ms": ms["snnspec"],
         "snntorch_ms": ms["snntorch"],
@@ -569,8 +567,9 @@ def main() -> None:
         "vs_norse": ratio(ms["norse"], ms["snnspec"]),
         "vs_floor": ratio(ms["snnspec"], ms["floor"]),
         "plastic_vs_nonplastic": ratio(ms["plastic"], ms["snnspec"]),
-        "memory_gbs": None if bandwidth is None else round(bandwidth, 1),
-        "plastic_traffic_floor_ms": floor_ms,
+        "plastic_floor_ms": ms["plastic_floor"],
+        "plastic_vs_plastic_floor": ratio(ms["plastic"], ms["plastic_floor"]),
+        "plastic_floor_vs_nonplastic": ratio(ms["plastic_floor"], ms["snnspec"]),
         "device": args.device,
         "batch": args.batch,
         "steps": args.steps,
@@ -588,12 +587,12 @@ def main() -> None:
     print()
     if others is not None and others > 0.1:
         print(f"WARNING: other processes kept {others:.2f} cores busy during the timed rounds; the times are inflated.")
-    print(f"{'contender':10s} {'median ms':>10s} {'min':>8s} {'max':>8s}  configuration / reason")
+    print(f"{'contender':13s} {'median ms':>10s} {'min':>8s} {'max':>8s}  configuration / reason")
     for name, r in results.items():
         if r.reason:
-            print(f"{name:10s} {'-':>10s} {'':8s} {'':8s}  unavailable: {r.reason}")
+            print(f"{name:13s} {'-':>10s} {'':8s} {'':8s}  unavailable: {r.reason}")
         else:
-            print(f"{name:10s} {r.ms:10.2f} {min(r.times_ms):8.2f} {max(r.times_ms):8.2f}  {r.note}")
+            print(f"{name:13s} {r.ms:10.2f} {min(r.times_ms):8.2f} {max(r.times_ms):8.2f}  {r.note}")
     if "peak_mb" in peak:
         print(f"plastic window at batch {args.big_batch}: peak {peak['peak_mb']:.1f} MB above baseline "
               f"(absolute {peak['abs_peak_mb']:.1f} MB, {peak['method']}), {peak['window_ms']:.1f} ms "
@@ -605,10 +604,10 @@ def main() -> None:
     for key, goal in goals:
         value = summary[key]
         print(f"{key:22s} {('-' if value is None else f'{value:.3f}'):>8s}   goal {goal}")
-    if floor_ms is not None:
-        print(f"  (memory bandwidth {bandwidth:.1f} GB/s: the plastic projection's minimal traffic, "
-              f"{PLASTIC_PASSES_PER_STEP} synapse-tensor passes a step, alone takes {floor_ms:.1f} ms = "
-              f"{floor_ms / ms['snnspec']:.2f} x the non-plastic network)" if ms["snnspec"] else "")
+    if summary["plastic_floor_vs_nonplastic"] is not None:
+        print(f"  (the plastic network's matmuls alone, the floor plus its encoder mu, take {ms['plastic_floor']:.1f} ms = "
+              f"{summary['plastic_floor_vs_nonplastic']:.2f} x the non-plastic network; plastic = "
+              f"{summary['plastic_vs_plastic_floor']:.2f} x that floor)")
     print(f"{'plastic_peak_mb':22s} {('-' if summary['plastic_peak_mb'] is None else summary['plastic_peak_mb']):>8}   "
           f"goal <= 4096 at batch 2048")
 

@@ -327,7 +327,8 @@ def _build(source: str) -> Any:
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         raise OSError("no C compiler (cc) on PATH")
-    digest = hashlib.sha256((source + _cpu_key()).encode()).hexdigest()[:16]
+    extra = os.environ.get("SNNSPEC_CFLAGS", "").split()  # more compiler flags (part of the cache key)
+    digest = hashlib.sha256((source + _cpu_key() + " ".join(extra)).encode()).hexdigest()[:16]
     folder = cache_dir() / "native"
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -342,7 +343,7 @@ def _build(source: str) -> Any:
         os.close(fd)
         # reassociation lets the reductions over a loop (the bars of pre/post-synaptic values) vectorise
         cmd = [cc, "-O3", "-march=native", "-fopenmp", "-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math",
-               "-fPIC", "-shared", "-o", tmp, str(src), "-lm"]
+               *extra, "-fPIC", "-shared", "-o", tmp, str(src), "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if r.returncode != 0:
             os.unlink(tmp)
