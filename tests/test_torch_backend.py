@@ -375,3 +375,15 @@ def _group_kernel(model):
     import sys
 
     return sys.modules[type(model).__module__].NATIVE_group
+
+
+def test_window_shapes_are_checked() -> None:
+    """An empty window, inputs of different T or B, or a state of another batch: a ValueError that says so."""
+    model = snnspec.load(SPECS / "sma.yaml")
+    ok = {"obs": torch.randn(4, 3, 48), "privileged": torch.randn(4, 3, 4)}
+    with pytest.raises(ValueError, match="empty window"):
+        model.run({k: v[:0] for k, v in ok.items()}, model.init_state(3))
+    with pytest.raises(ValueError, match="one T and one B"):
+        model.run({**ok, "privileged": torch.randn(5, 3, 4)}, model.init_state(3))
+    with pytest.raises(ValueError, match="init_state\\(3\\)"):
+        model.run(ok, model.init_state(2))

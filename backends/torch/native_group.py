@@ -332,7 +332,7 @@ class _Printer:
         fwd_step += ["    if (save) {"] + ["        " + ln for ln in fwd_save] + ["    } else {"]
         fwd_step += ["        " + ln for ln in fwd_nosave] + ["    }"] + ["    " + ln for ln in rules_f] + ["}"]
         bwd_step = ["static void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
-                    "                         const REAL_T *before, const REAL_T *after, REAL_T *bar) {",
+                    "                         const REAL_T *restrict before, const REAL_T *restrict after, REAL_T *restrict bar) {",
                     "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)after;"]
         for p, pop in enumerate(self.pops):
             bwd_step.append(f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;")

@@ -467,7 +467,16 @@ class Runtime(nn.Module):
             raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names} and the populations {sorted(probes)}")
         if not inputs:
             raise ValueError(f"no inputs given; this network reads {list(self.META['inputs'])}")
-        T = next(iter(inputs.values())).shape[0]
+        shapes = {k: tuple(v.shape[:2]) for k, v in inputs.items()}
+        T, B = next(iter(shapes.values())) if all(len(s) == 2 for s in shapes.values()) else (None, None)
+        if T is None or any(s != (T, B) for s in shapes.values()):
+            raise ValueError(f"the inputs of a window are [T, B, ...] with one T and one B; got {shapes}")
+        if T == 0:
+            raise ValueError(f"an empty window: the inputs have T = 0 steps ({shapes})")
+        t_state = state.get("t")
+        if isinstance(t_state, Tensor) and t_state.dim() == 1 and t_state.shape[0] != B:
+            raise ValueError(f"the state holds {t_state.shape[0]} samples but the inputs {B} ({shapes}); "
+                             f"make it with init_state({B})")
         inputs = _Inputs(inputs, self.META["inputs"])
         nodes = {self.META["outputs"].get(n, n) for n in need}
         out, st = self._run(self.tensors(), inputs, dict(state), T, nodes)
