@@ -216,8 +216,7 @@ def _native_used(model) -> bool:
 @given(spec=neuron_specs(), seed=st.integers(0, 1000), smooth=st.booleans())
 def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path_factory, monkeypatch) -> None:
     """The window loops as generated C (backends/torch/native.py) against the eager Torch loops: outputs,
-    final states and gradients (input and weights) equal to float64 rounding."""
-    spec = spec.replace("learnable: true", "learnable: false")  # native windows: no neuron parameter gradients
+    final states and gradients (input, weights and learnable neuron parameters) equal to float64 rounding."""
     path: Path = tmp_path_factory.mktemp("native") / "fuzz.yaml"
     path.write_text(spec)
     model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)

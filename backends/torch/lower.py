@@ -222,9 +222,12 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
         param_grads.append((mangle(p), " + ".join(parts)))
     saved = sorted(n for n in saved_set if win(n) != "OUT")
-    # the same program as C for the CPU (native.py): when every learnable parameter's gradient is absent
+    # the same program as C for the CPU (native.py); it writes the bars that parameter gradients read per step,
+    # and the partial derivatives those gradients need are formed over the window after it (torch)
+    grad_code = " ".join(code for _, code in param_grads if code)
+    param_partials = [d for d in partials if re.search(rf"\b{d['name']}\b", grad_code)]
     source, native_kinds = None, None
-    if all(code is None for _, code in param_grads) and prog.out not in start:
+    if prog.out not in start:
         info = {"start": start, "rolling": rolling, "saved": saved, "out": prog.out, "strict": strict, "params": prog.params,
                 "kept": plan.kept_bars, "arg_def": arg_def.expr if fused is not None and arg_def is not None else None,
                 "kinds": sorted({native.KINDS[model.spike.surrogate], native.KINDS["smooth"]}) if model.spike else None}
@@ -261,6 +264,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         "zero_starts": [v for v in start if v not in in_chain],
         "input_in_chain": "I" in in_chain,
         "param_grads": param_grads,
+        "param_partials": param_partials,
         "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
         "program": prog,
         "native_info": info if source is not None else None,
@@ -941,8 +945,8 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     for name in pop_names:
         pop = ir.node(name)
         ctx = neurons[name]
-        if ctx["native_info"] is None:
-            return None
+        if ctx["native_info"] is None or any(code for _, code in ctx["param_grads"]):
+            return None  # (learnable neuron parameters: their gradients are not summed in the group kernel)
         terms = []
         for e in projs:
             if e.target != name:
