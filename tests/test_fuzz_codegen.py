@@ -248,8 +248,21 @@ def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path
 
 def _two_plastic(spec: str, index: str) -> str:
     """The random rule on two plastic projections into two stepped populations, one of which also has a
-    non-plastic input; the modulator per pre- or post-synaptic neuron."""
-    head = spec.split("network:")[0]
+    non-plastic input and the other learnable neuron parameters; the modulator per pre- or post-synaptic neuron."""
+    head = spec.split("network:")[0] + """neurons:
+  lif_learn:
+    parameters:
+      alpha: {value: 0.85, learnable: true}
+      v_th: {init: {dist: uniform, low: 0.8, high: 1.2}, scope: neuron, learnable: true}
+    state:
+      v: 0.0
+    update:
+      - v = alpha * v + I
+    spike:
+      condition: v >= v_th
+      reset: subtract
+      surrogate: {function: atan, slope: 2.0}
+"""
     m_b, m_c = ("m[0:4]", "m[4:8]") if index == "pre" else ("m[0:3]", "m[3:5]")
     return head + f"""network:
   inputs:
@@ -258,7 +271,7 @@ def _two_plastic(spec: str, index: str) -> str:
   populations:
     a: {{model: lif, size: 4}}
     b: {{model: lif, size: 3}}
-    c: {{model: lif, size: 2}}
+    c: {{model: lif_learn, size: 2}}
   readouts:
     y: {{model: li, size: 2, params: {{beta: 0.5}}}}
   projections:

@@ -945,8 +945,8 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     for name in pop_names:
         pop = ir.node(name)
         ctx = neurons[name]
-        if ctx["native_info"] is None or any(code for _, code in ctx["param_grads"]):
-            return None  # (learnable neuron parameters: their gradients are not summed in the group kernel)
+        if ctx["native_info"] is None:
+            return None
         terms = []
         for e in projs:
             if e.target != name:

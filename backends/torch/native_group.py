@@ -91,9 +91,11 @@ def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths
 
     Pointer order (``layout`` documents it for the caller): tw; per population Iext; per window its tensor; per
     population its parameters; per rule W0 and its parameters; the start states (populations', then rules');
-    forward outputs: per population OUT, the total current ITOT, the final states. The backward takes the same
-    inputs, OUT and ITOT, then the incoming bars (per population g_OUT, then per final state; null for zero),
-    then the gradients: per population Iext, per window, per rule W0 and parameters, per start state."""
+    forward outputs: per population OUT, the total current ITOT, the final states, then ``cp`` (the checkpoints
+    for the backward, ``[B, ⌈T/K⌉, frame]``, or null). The backward takes the same inputs, OUT, ITOT and ``cp``
+    (null: recompute them), then the incoming bars (per population g_OUT, then per final state; null for zero),
+    then the gradients: per population Iext, per window, per population its parameters, per rule W0 and its
+    parameters, per start state."""
     try:
         return _Printer(name, pops, rules, widths).source()
     except KeyError:
@@ -140,6 +142,7 @@ class _Printer:
         f += [f"gf{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"gfr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
         f += [f"giext{p}" for p in range(len(self.pops))] + [f"gwin{w}" for w in range(len(self.widths))]
+        f += [f"gq{p}_{q}" for p, pop in enumerate(self.pops) for q in range(len(pop.params))]
         f += [f"grp{r}_{q}" for r, rule in enumerate(self.rules) for q in range(len(rule.params))]
         f += [f"gs{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"gsr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
@@ -298,6 +301,9 @@ class _Printer:
         adj, new_b = native.neuron_adjoint_lines(prog, plan, start, pr, seed_code,
                                                  lambda code: f"IB[n] = {code}; c->giext{p}[{row} + n] = IB[n];")
         L += ["        " + ln for ln in adj]
+        for j, (q, size) in enumerate(pop.params):  # learnable parameters: their bars, summed per thread
+            for c_, d_, _ in plan.param_terms.get(q, []):
+                L.append(f"        t->LP{p}_{j}[{'0' if size == 1 else 'n'}] += {c_}_bar{'' if d_ is None else ' * ' + d_};")
         L += [f"        BR{s}[n] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for s, v in enumerate(start)]
         L += ["    }"]
         for r, rule in enumerate(self.rules):  # the current s_pre . dW: bars of dW (at the step's start) and s_pre
@@ -370,6 +376,7 @@ class _Printer:
         out = []
         for p, pop in enumerate(self.pops):
             out += [(f"I{p}", pop.N), (f"Y{p}", pop.N), (f"YB{p}", pop.N), (f"IB{p}", pop.N)]
+            out += [(f"LP{p}_{j}", size) for j, (_, size) in enumerate(pop.params)]
         for r, rule in enumerate(self.rules):
             out.append((f"SPB{r}", rule.P))
             out += [(f"r{r}f_{v}", rule.Q) for v in self.arrays_f.get(r, [])]
@@ -458,6 +465,10 @@ class _Printer:
                 "            }"]
         bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
         bwd += ["        }", "        free(fa); free(fb); free(bar); free(CPt); free(SN);"]
+        for p, pop in enumerate(self.pops):  # neuron parameter bars: summed over the threads
+            for j, (_, size) in enumerate(pop.params):
+                bwd += ["        #pragma omp critical", "        {",
+                        f"            for (int64_t q = 0; q < {size}; q++) c.gq{p}_{j}[q] += t.LP{p}_{j}[q];", "        }"]
         for r in range(len(self.rules)):  # parameter bars: summed over the threads
             for buf, _, size, q in self.pbars.get(r, []):
                 bwd += ["        #pragma omp critical", "        {",
@@ -591,13 +602,14 @@ def _make_fn() -> Any:
             g_fin = [None if g is None else g.contiguous() for g in grads[n_p:]]
             g_iext = [torch.zeros_like(x) for x in parts["iext"]]
             g_wins = [torch.zeros_like(x) for x in parts["wins"]]
+            g_q = [torch.zeros_like(x) for x in parts["q"]]
             g_r = [torch.zeros_like(x) for x in parts["r"]]
             g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"]]
-            ptrs = list(saved) + [ctx.cp] + g_out + g_fin + g_iext + g_wins + g_r + g_st
+            ptrs = list(saved) + [ctx.cp] + g_out + g_fin + g_iext + g_wins + g_q + g_r + g_st
             ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, ptrs, ctx.kinds, ctx.slopes)
             if ctx.cp is not None:
                 ng.give(ctx.cp)
                 ctx.cp = None
-            return (None, None, None, None, *g_iext, *g_wins, *([None] * len(parts["q"])), *g_r, *g_st)
+            return (None, None, None, None, *g_iext, *g_wins, *g_q, *g_r, *g_st)
 
     return GroupFn
