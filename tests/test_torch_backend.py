@@ -387,3 +387,17 @@ def test_window_shapes_are_checked() -> None:
         model.run({**ok, "privileged": torch.randn(5, 3, 4)}, model.init_state(3))
     with pytest.raises(ValueError, match="init_state\\(3\\)"):
         model.run(ok, model.init_state(2))
+
+
+def test_double_backward_raises_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """create_graph=True and a second backward: the generated adjoints (eager or C) are not themselves
+    differentiated, and say so, instead of returning second derivatives that are silently wrong."""
+    x = {"obs": torch.randn(4, 2, 48, dtype=torch.float64), "privileged": torch.randn(4, 2, 4, dtype=torch.float64)}
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        for spec, param in (("sma_nonplastic.yaml", "obs_h1__W"), ("sma.yaml", "plastic__lr")):
+            model = snnspec.load(SPECS / spec, dtype=torch.float64)
+            out, _ = model.run(x, model.init_state(2))
+            (g,) = torch.autograd.grad(out["action"].pow(2).sum(), model.params[param], create_graph=True)
+            with pytest.raises(RuntimeError, match="differentiate twice"):
+                g.pow(2).sum().backward()

@@ -499,15 +499,17 @@ class NativeGroup(Native):
     def take(self, n: int, like: Any) -> Any:
         """A buffer of ``n`` elements like ``like``: a returned one if one fits (a fresh one of this size would
         page-fault on every window: it is above glibc's largest mmap threshold), else a new one."""
-        for k, buf in enumerate(self._pool):
-            if buf.numel() == n and buf.dtype == like.dtype and buf.device == like.device:
-                return self._pool.pop(k)
+        with self._lock:
+            for k, buf in enumerate(self._pool):
+                if buf.numel() == n and buf.dtype == like.dtype and buf.device == like.device:
+                    return self._pool.pop(k)
         return like.new_empty(n)
 
     def give(self, buf: Any) -> None:
         """Return a buffer from ``take`` once its backward has run (one kept per size)."""
-        if not any(b.numel() == buf.numel() and b.dtype == buf.dtype for b in self._pool):
-            self._pool.append(buf)
+        with self._lock:
+            if not any(b.numel() == buf.numel() and b.dtype == buf.dtype for b in self._pool):
+                self._pool.append(buf)
 
     def ready(self, kinds: list[str], *tensors: Any) -> bool:
         """Whether the kernel may run: built, every population's surrogate kind compiled in (its model's or
@@ -569,6 +571,7 @@ class _GroupFn:
 
 def _make_fn() -> Any:
     import torch
+    from torch.autograd.function import once_differentiable
 
     class GroupFn(torch.autograd.Function):
         @staticmethod
@@ -592,6 +595,7 @@ def _make_fn() -> Any:
             return tuple(outs + finals)
 
         @staticmethod
+        @once_differentiable  # the C adjoint is not itself differentiated: a double backward raises
         def backward(ctx, *grads: Any) -> Any:  # type: ignore[override]
             ng: NativeGroup = ctx.ng
             saved = ctx.saved_tensors
