@@ -246,7 +246,7 @@ def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path
         torch.testing.assert_close(gp1[k], gp0[k], rtol=1e-10, atol=1e-12, msg=lambda m: f"{k}: {m}\n{spec}")
 
 
-def _two_plastic(spec: str, index: str) -> str:
+def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
     """The random rule on two plastic projections into two stepped populations, one of which also has a
     non-plastic input and the other learnable neuron parameters; the modulator per pre- or post-synaptic neuron."""
     head = spec.split("network:")[0] + """neurons:
@@ -262,6 +262,32 @@ def _two_plastic(spec: str, index: str) -> str:
       condition: v >= v_th
       reset: subtract
       surrogate: {function: atan, slope: 2.0}
+"""
+    if recurrent:  # b recurrent through a delay, c fed by b in the same step, plastic b -> c inside the group
+        m_b, m_c = ("m[0:4]", "m[4:7]") if index == "pre" else ("m[0:3]", "m[3:5]")
+        return head + f"""network:
+  inputs:
+    x: {{size: 3}}
+    m: {{size: 8}}
+  populations:
+    a: {{model: lif, size: 4}}
+    b: {{model: lif, size: 3}}
+    c: {{model: lif_learn, size: 2}}
+  readouts:
+    y: {{model: li, size: 2, params: {{beta: 0.5}}}}
+  projections:
+    - {{from: x, to: a, weight: {{dist: uniform, low: 0.0, high: 1.5}}}}
+    - {{name: p1, from: a, to: b, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
+    - {{name: rec, from: b, to: b, delay: 1, weight: {{dist: uniform, low: -0.5, high: 0.8}}}}
+    - {{name: p2, from: b, to: c, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
+    - {{name: bc, from: b, to: c, weight: {{dist: uniform, low: -0.5, high: 0.5}}}}
+    - {{from: b, to: y}}
+    - {{from: c, to: y}}
+  routes:
+    - {{from: "{m_b}", to: p1.M}}
+    - {{from: "{m_c}", to: p2.M}}
+  outputs:
+    y: y
 """
     m_b, m_c = ("m[0:4]", "m[4:8]") if index == "pre" else ("m[0:3]", "m[3:5]")
     return head + f"""network:
@@ -291,17 +317,18 @@ def _two_plastic(spec: str, index: str) -> str:
 
 @settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post"]), smooth=st.booleans(),
-       T=st.sampled_from([1, 2, 5, 7]), keep=st.booleans())
-def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, keep: bool,
+       T=st.sampled_from([1, 2, 5, 7]), keep=st.booleans(), recurrent=st.booleans())
+def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, keep: bool, recurrent: bool,
                                    tmp_path_factory, monkeypatch) -> None:
     """The stepped group as one C kernel per batch row (backends/torch/native_group.py) against the eager
     stepped loop: outputs, final states and the gradients of parameters, inputs and start states, from random
-    start states, with the backward's checkpoints kept by the forward or recomputed."""
+    start states, with the backward's checkpoints kept by the forward or recomputed; feed-forward, or with a
+    delayed recurrent projection, a same-step projection and a plastic one between populations of the group."""
     from snnspec.backends.torch import native_group
 
     spec = data.draw(rule_specs(index))
     path: Path = tmp_path_factory.mktemp("group") / "group.yaml"
-    path.write_text(_two_plastic(spec, index))
+    path.write_text(_two_plastic(spec, index, recurrent))
     model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)
     if not _native_used(model):
         pytest.skip("no C compiler: the native kernels are not built")

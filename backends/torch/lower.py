@@ -928,7 +928,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     from snnspec.backends.torch import native_group as ng
 
     projs = ir.projections()
-    if any(not (t.startswith("population:") or t.startswith("plasticity:")) for t in group) or any(e.delay for e in projs):
+    if any(not (t.startswith("population:") or t.startswith("plasticity:")) for t in group):
         return None
     pop_names = [t.split(":", 1)[1] for t in group if t.startswith("population:")]
     windows: list[str] = []
@@ -942,24 +942,37 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
         return windows.index(w)
 
     gpops, iext, qparams, pstates, models = [], [], [], [], []
+    dense, dense_w, dstates = [], [], []
     for name in pop_names:
         pop = ir.node(name)
         ctx = neurons[name]
         if ctx["native_info"] is None:
             return None
-        terms = []
+        terms, biases = [], []
         for e in projs:
             if e.target != name:
                 continue
-            if e.source in in_group or (e.plastic and (e.density < 1.0 or rules[e.name]["native_parts"] is None)):
+            inside = e.source in in_group
+            if (inside and e.source not in pop_names) or (e.delay and (e.plastic or not inside)):
+                return None  # a module in the group, a delayed plastic projection or a delayed input
+            if e.plastic and (e.density < 1.0 or rules[e.name]["native_parts"] is None):
                 return None
-            b = f' + P["{e.name}__b"]' if e.bias else ""
-            terms.append(f'{window_of(e.source)} @ P["{e.name}__W"]{b}')
+            b = f'P["{e.name}__b"]' if e.bias else None
+            if inside and not e.plastic:  # between populations of the group: in the kernel
+                dense.append(ng.GroupDense(e.name, len(gpops), pop_names.index(e.source), bool(e.delay)))
+                dense_w.append(f'P["{e.name}__W"]')
+                if e.delay:
+                    dstates.append(f'st["{e.name}__delay"]')
+                biases += [b] if b else []
+            elif inside:  # plastic from a population of the group: s @ (W0 + dW) in the kernel
+                biases += [b] if b else []
+            else:
+                terms.append(f'{window_of(e.source)} @ P["{e.name}__W"]' + (f" + {b}" if b else ""))
         prog = ctx["program"]
         params = [(q, pop.size if pop.params[q].scope == "neuron" else 1) for q in prog.params]
         kind = native.KINDS[pop.model.spike.surrogate] if pop.model.spike else native.KINDS["fast_sigmoid"]
         gpops.append(ng.GroupPop(name, pop.size, prog, ctx["native_info"], params, kind))
-        iext.append(" + ".join(terms))
+        iext.append(" + ".join((terms or [f"tw.new_zeros((T, tw.shape[1], {pop.size}))"]) + biases))
         qparams.append([f'P["{name}__{q}"]' for q, _ in params])
         pstates.append([f'st["{name}__{v}"]' for v in pop.model.state])
         models.append(pop.model.name)
@@ -976,27 +989,33 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
             if r.source in in_group or index == "synapse":
                 return None
             mods[m] = (win(r.source), r.lo, index)
-        grules.append(ng.GroupRule(e.name, e.pre, e.post, pop_names.index(e.target), win(e.source), parts["prog"],
-                                   parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
+        inside = e.source in in_group
+        grules.append(ng.GroupRule(e.name, e.pre, e.post, pop_names.index(e.target), -1 if inside else win(e.source),
+                                   parts["prog"], parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
                                    parts["recompute"], parts["adjoint"], parts["seeds"], parts["grads"],
-                                   parts["passthrough"], parts["state_scopes"], mods, parts["params"]))
+                                   parts["passthrough"], parts["state_scopes"], mods, parts["params"],
+                                   pop_names.index(e.source) if inside else None))
         rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
         rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
-    source = ng.group_source("group", gpops, grules, widths)
+    source = ng.group_source("group", gpops, grules, widths, dense)
     if source is None:
         return None
-    layout = {"name": "group", "kinds": [p.kind for p in gpops], "widths": widths, "frame": ng.frame_size(gpops, grules),
+    layout = {"name": "group", "kinds": [p.kind for p in gpops], "widths": widths,
+              "frame": ng.frame_size(gpops, grules, dense),
               "pops": [{"N": p.N, "params": len(p.params), "states": len(p.prog.state)} for p in gpops],
-              "rules": [{"params": len(r.params), "states": len(r.state_scopes)} for r in grules]}
+              "rules": [{"params": len(r.params), "states": len(r.state_scopes), "pop": r.pop, "src_pop": r.src_pop}
+                        for r in grules],
+              "dense": [{"target": d.target, "source": d.source, "delay": d.delay} for d in dense]}
     lst = lambda xs: "[" + ", ".join(xs) + "]"  # noqa: E731
     lines = [f"I_{name} = {term}" for name, term in zip(pop_names, iext)]
-    targets = [f"Y_{n}" for n in pop_names] + [s for ss in pstates for s in ss] + [s for ss in rstates for s in ss]
+    targets = ([f"Y_{n}" for n in pop_names] + [s for ss in pstates for s in ss] + [s for ss in rstates for s in ss]
+               + dstates)
     args = [f"[{', '.join(f'self.sg({m!r})' for m in models)}]", "tw", lst([f"I_{n}" for n in pop_names]), lst(windows),
             lst([lst(q) for q in qparams]), lst([lst(q) for q in rparams]), lst([lst(q) for q in pstates]),
-            lst([lst(q) for q in rstates])]
+            lst([lst(q) for q in rstates])] + ([lst(dense_w), lst(dstates)] if dense else [])
     lines.append(f"{', '.join(targets)} = rt_group.run(NATIVE_group, {', '.join(args)})")
     ready = [f"self.sg({m!r})[0]" for m in models]
-    tensors = windows + [q for qs in qparams + rparams for q in qs] + [s for ss in pstates + rstates for s in ss]
+    tensors = windows + [q for qs in qparams + rparams for q in qs] + dense_w + [s for ss in pstates + rstates for s in ss] + dstates
     return {"source": source, "layout": layout, "lines": lines, "ready": f"[{', '.join(ready)}], {', '.join(tensors)}"}
 
 

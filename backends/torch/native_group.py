@@ -66,6 +66,18 @@ class GroupRule:
     state_scopes: list[str]  # per start (rule states, then dW): pre | post | synapse | projection
     mods: dict[str, tuple[int, int, str]] = field(default_factory=dict)  # input -> (window, offset, index)
     params: list[tuple[str, str]] = field(default_factory=list)  # input -> scope ("", i, j, ij); W0 first
+    src_pop: int | None = None  # the presynaptic population when it is in the group (then ``src`` is unused)
+
+
+@dataclass
+class GroupDense:
+    """A non-plastic projection between two populations of the group: ``W [pre, post]`` shared by the batch,
+    from the source's output at this step, or through a one-step ``delay`` state (the source's previous output)."""
+
+    name: str
+    target: int
+    source: int
+    delay: bool
 
 
 def _size(scope: str, P: int, Q: int) -> int:
@@ -80,13 +92,15 @@ def _param_index(sc: str) -> str:
     return {"": "0", "i": "i", "j": "j", "ij": "i * Q + j"}[sc]
 
 
-def frame_size(pops: list[GroupPop], rules: list[GroupRule]) -> int:
-    """Elements of one row's state frame: every population state, every rule state and dW."""
+def frame_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDense] | None = None) -> int:
+    """Elements of one row's state frame: every population state, every rule state and dW, every delay state."""
     return (sum(p.N * len(p.prog.state) for p in pops)
-            + sum(_size(sc, r.P, r.Q) for r in rules for sc in r.state_scopes))
+            + sum(_size(sc, r.P, r.Q) for r in rules for sc in r.state_scopes)
+            + sum(pops[d.source].N for d in dense or [] if d.delay))
 
 
-def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int]) -> str | None:
+def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int],
+                 dense: list[GroupDense] | None = None) -> str | None:
     """C of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>``, or None where a printer does not know something.
 
     Pointer order (``layout`` documents it for the caller): tw; per population Iext; per window its tensor; per
@@ -97,14 +111,15 @@ def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths
     then the gradients: per population Iext, per window, per population its parameters, per rule W0 and its
     parameters, per start state."""
     try:
-        return _Printer(name, pops, rules, widths).source()
+        return _Printer(name, pops, rules, widths, dense or []).source()
     except KeyError:
         return None
 
 
 class _Printer:
-    def __init__(self, name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int]) -> None:
-        self.name, self.pops, self.rules, self.widths = name, pops, rules, widths
+    def __init__(self, name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int],
+                 dense: list[GroupDense]) -> None:
+        self.name, self.pops, self.rules, self.widths, self.dense = name, pops, rules, widths, dense
         # the row's state frame: per population its states, per rule its states (dW last)
         self.off: dict[tuple[str, int, int], int] = {}
         n = 0
@@ -116,6 +131,10 @@ class _Printer:
             for s, sc in enumerate(rule.state_scopes):
                 self.off[("r", r, s)] = n
                 n += _size(sc, rule.P, rule.Q)
+        for d, dn in enumerate(dense):  # delay states: the source's output of the step before
+            if dn.delay:
+                self.off[("d", d, 0)] = n
+                n += pops[dn.source].N
         self.frame = n
         self.ptrs: list[str] = []  # struct field per pointer, in the order of ``p``
 
@@ -126,14 +145,17 @@ class _Printer:
             f += [f"q{p}_{q}" for q in range(len(pop.params))]
         for r, rule in enumerate(self.rules):
             f += [f"rp{r}_{q}" for q in range(len(rule.params))]
+        f += [f"dw{d}" for d in range(len(self.dense))]
         f += [f"s{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"sr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"sd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
         return f
 
     def _fields_fwd(self) -> list[str]:
         f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
         f += [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"fd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
         return f + ["cp"]
 
     def _fields_bwd(self) -> list[str]:
@@ -141,11 +163,13 @@ class _Printer:
         f += ["cp"] + [f"gout{p}" for p in range(len(self.pops))]
         f += [f"gf{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"gfr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"gfd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
         f += [f"giext{p}" for p in range(len(self.pops))] + [f"gwin{w}" for w in range(len(self.widths))]
         f += [f"gq{p}_{q}" for p, pop in enumerate(self.pops) for q in range(len(pop.params))]
         f += [f"grp{r}_{q}" for r, rule in enumerate(self.rules) for q in range(len(rule.params))]
         f += [f"gs{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"gsr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"gsd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
         return f
 
     # -- one step forward ---------------------------------------------------------------------------
@@ -161,15 +185,25 @@ class _Printer:
             if rule.pop != p:
                 continue
             L += [f"    {{ /* s_pre . dW of {rule.name} */",
-                  f"        const REAL_T *restrict s = c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]};",
+                  f"        const REAL_T *restrict s = {self._pre(rule, forward=True)};",
                   f"        const REAL_T *restrict dW = in + {self.off[('r', r, len(rule.state_scopes) - 1)]};",
                   f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
                   "            const REAL_T si = s[i];",
                   "            if (si == 0) continue;",
                   f"            const REAL_T *restrict row = dW + i * {rule.Q};",
+                  f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
                   "            #pragma omp simd",
-                  f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * row[j];",
+                  f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'};",
                   "        }", "    }"]
+        for d, dn in enumerate(self.dense):  # s . W of a projection from a population of the group
+            if dn.target != p:
+                continue
+            src = f"in + {self.off[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}"
+            L += [f"    {{ /* {'the delayed ' if dn.delay else ''}{dn.name} */", f"        const REAL_T *restrict s = {src};",
+                  f"        for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
+                  "            const REAL_T si = s[i];", "            if (si == 0) continue;",
+                  f"            const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "            #pragma omp simd",
+                  f"            for (int64_t j = 0; j < {pop.N}; j++) Ic[j] += si * row[j];", "        }", "    }"]
         L += [f"    const REAL_T *restrict R{s} = in + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
         L += [f"    REAL_T *restrict O{s} = out + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
         L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
@@ -215,6 +249,8 @@ class _Printer:
         if x == "W0":
             return f"c->rp{r}_0[i * Q + j]"
         if x == "s_pre":
+            if rule.src_pop is not None:
+                return f"t->Y{rule.src_pop}[i]"
             return f"c->win{rule.src}[(k * c->B + b) * {self.widths[rule.src]} + i]"
         if x == "s_post":
             return f"t->Y{rule.pop}[j]"
@@ -243,6 +279,8 @@ class _Printer:
                 return frame("after", final_of[x])
             if x == "s_post":  # the population's output at step k, saved by the forward
                 return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+            if x == "s_pre" and rule.src_pop is not None:
+                return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
             return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
 
         def seed(x: str, sc: Any) -> str:
@@ -252,7 +290,7 @@ class _Printer:
             if x in start_of:
                 return f"{frame('bar', start_of[x])} = {v};"
             if x == "s_pre":
-                return f"t->SPB{r}[i] += {v};"
+                return f"t->{'SPB' + str(r) if rule.src_pop is None else 'YB' + str(rule.src_pop)}[i] += {v};"
             if x == "s_post":
                 return f"t->YB{rule.pop}[j] += {v};"
             if x in rule.mods:
@@ -311,14 +349,23 @@ class _Printer:
                 continue
             off = self.off[("r", r, len(rule.state_scopes) - 1)]
             L += [f"    {{ /* s_pre . dW of {rule.name} */",
-                  f"        const REAL_T *restrict s = c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]};",
+                  f"        const REAL_T *restrict s = {self._pre(rule, forward=False)};",
                   f"        const REAL_T *restrict dW = before + {off};", f"        REAL_T *restrict gdW = bar + {off};",
                   f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
                   f"            const REAL_T si = s[i]; const REAL_T *restrict row = dW + i * {rule.Q};",
                   f"            REAL_T *restrict grow = gdW + i * {rule.Q};", "            REAL_T acc = 0;",
+                  f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
                   "            #pragma omp simd reduction(+:acc)",
-                  f"            for (int64_t j = 0; j < {rule.Q}; j++) {{ acc += row[j] * IB[j]; grow[j] += si * IB[j]; }}",
-                  f"            t->SPB{r}[i] += acc;", "        }", "    }"]
+                  f"            for (int64_t j = 0; j < {rule.Q}; j++) {{ acc += {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'} * IB[j]; grow[j] += si * IB[j]; }}",
+                  f"            t->{'SPB' + str(r) if rule.src_pop is None else 'YB' + str(rule.src_pop)}[i] += acc;", "        }", "    }"]
+        for d, dn in enumerate(self.dense):  # s . W from the group: the source's bar (or its delay state's)
+            if dn.target != p:
+                continue
+            dst = f"bar[{self.off[('d', d, 0)]} + i] =" if dn.delay else f"t->YB{dn.source}[i] +="
+            L += [f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
+                  f"        const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "        REAL_T acc = 0;",
+                  "        #pragma omp simd reduction(+:acc)",
+                  f"        for (int64_t j = 0; j < {pop.N}; j++) acc += row[j] * IB[j];", f"        {dst} acc;", "    }"]
         L += ["}"]
         return [ln.replace("SURRK_SFX(", f"surrp{p}_SFX(kind, ") for ln in L]
 
@@ -336,12 +383,19 @@ class _Printer:
             fwd_nosave += self._pop_forward(p, False)
         rules_f = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
         fwd_step += ["    if (save) {"] + ["        " + ln for ln in fwd_save] + ["    } else {"]
-        fwd_step += ["        " + ln for ln in fwd_nosave] + ["    }"] + ["    " + ln for ln in rules_f] + ["}"]
+        fwd_step += ["        " + ln for ln in fwd_nosave] + ["    }"]
+        for d, dn in enumerate(self.dense):  # the delay state: this step's output of the source, for the next
+            if dn.delay:
+                fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) out[{self.off[('d', d, 0)]} + i] = t->Y{dn.source}[i];")
+        fwd_step += ["    " + ln for ln in rules_f] + ["}"]
         bwd_step = ["static void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
                     "                         const REAL_T *restrict before, const REAL_T *restrict after, REAL_T *restrict bar) {",
                     "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)after;"]
         for p, pop in enumerate(self.pops):
             bwd_step.append(f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;")
+        for d, dn in enumerate(self.dense):  # a delay state's final bar: its source's output at this step
+            if dn.delay:
+                bwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) t->YB{dn.source}[i] += bar[{self.off[('d', d, 0)]} + i];")
         for r, rule in enumerate(self.rules):
             bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) t->SPB{r}[i] = 0;")
         for r in reversed(range(len(self.rules))):
@@ -350,6 +404,8 @@ class _Printer:
             bwd_step += ["    " + ln for ln in self._pop_backward(p)]
         for r, rule in enumerate(self.rules):
             w = rule.src
+            if rule.src_pop is not None:
+                continue
             bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{w}[(k * c->B + b) * {self.widths[w]} + i] += t->SPB{r}[i];")
         bwd_step.append("}")
 
@@ -398,13 +454,35 @@ class _Printer:
     def _tls_free(self) -> list[str]:
         return [f"free(t.{name});" for name, _ in self._scratch()]
 
+    def _entry_size(self, key: tuple[str, int, int]) -> int:
+        kind, i, s = key
+        if kind == "p":
+            return self.pops[i].N
+        if kind == "d":
+            return self.pops[self.dense[i].source].N
+        return _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
+
+    @staticmethod
+    def _prefix(kind: str, prefix_p: str, prefix_r: str) -> str:
+        """The field prefix of a frame entry's tensor: populations', rules' (``..r``) or delay states' (``..d``)."""
+        return prefix_p if kind == "p" else prefix_r if kind == "r" else prefix_r[:-1] + "d"
+
+    def _pre(self, rule: GroupRule, forward: bool) -> str:
+        """Pointer to the presynaptic values of ``rule`` at row b, step k: a window, or a group population's
+        output (this step's in the forward, the saved one in the backward)."""
+        if rule.src_pop is None:
+            return f"c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]}"
+        if forward:
+            return f"t->Y{rule.src_pop}"
+        return f"c->out{rule.src_pop} + (k * c->B + b) * {self.pops[rule.src_pop].N}"
+
     def _load_frame(self, dst: str, prefix_p: str, prefix_r: str, zero_if_null: bool) -> list[str]:
         """Copy row b of the state tensors ``<prefix><p>_<s>`` into the frame ``dst`` (zeros for a null pointer)."""
         L = []
         for key, off in self.off.items():
             kind, i, s = key
-            size = self.pops[i].N if kind == "p" else _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
-            src = f"c.{prefix_p if kind == 'p' else prefix_r}{i}_{s}"
+            size = self._entry_size(key)
+            src = f"c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s}"
             if zero_if_null:
                 L.append(f"if ({src}) memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size}); "
                          f"else memset({dst} + {off}, 0, sizeof(REAL_T) * {size});")
@@ -416,8 +494,8 @@ class _Printer:
         L = []
         for key, off in self.off.items():
             kind, i, s = key
-            size = self.pops[i].N if kind == "p" else _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
-            L.append(f"memcpy(c.{prefix_p if kind == 'p' else prefix_r}{i}_{s} + b * {size}, {src} + {off}, sizeof(REAL_T) * {size});")
+            size = self._entry_size(key)
+            L.append(f"memcpy(c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s} + b * {size}, {src} + {off}, sizeof(REAL_T) * {size});")
         return L
 
     def _kernels(self) -> list[str]:
@@ -531,14 +609,18 @@ def segment(T: int) -> int:
 
 
 def run(ng: NativeGroup, sgs: list[tuple[str, float]], tw: Any, iext: list[Any], wins: list[Any], qparams: list[list[Any]],
-        rparams: list[list[Any]], pstates: list[list[Any]], rstates: list[list[Any]]) -> list[Any]:
+        rparams: list[list[Any]], pstates: list[list[Any]], rstates: list[list[Any]], dense: list[Any] | None = None,
+        dstates: list[Any] | None = None) -> list[Any]:
     """The group over the window: per population its output window, then every final state (populations',
     then rules', in the order given). ``iext``: per population the time-batched part of its current
     ``[T, B, N]``; ``wins``: the windows the rules read (presynaptic spikes, modulators) ``[T, B, width]``;
-    ``qparams``: per population its neuron parameters; ``rparams``: per rule W0 then its parameters."""
+    ``qparams``: per population its neuron parameters; ``rparams``: per rule W0 then its parameters; ``dense``:
+    the weights of the projections between populations of the group; ``dstates``: their delay states."""
     flat = ([tw] + [x.contiguous() for x in iext] + [w.contiguous() for w in wins]
             + [q.contiguous() for qs in qparams for q in qs] + [q.contiguous() for qs in rparams for q in qs]
-            + [s.contiguous() for ss in pstates for s in ss] + [s.contiguous() for ss in rstates for s in ss])
+            + [w.contiguous() for w in dense or []]
+            + [s.contiguous() for ss in pstates for s in ss] + [s.contiguous() for ss in rstates for s in ss]
+            + [s.contiguous() for s in dstates or []])
     return list(_GroupFn.apply(ng, [k for k, _ in sgs], [float(s) for _, s in sgs], *flat))
 
 
@@ -549,9 +631,11 @@ def _split(ng: NativeGroup, flat: tuple[Any, ...]) -> dict[str, list[Any]]:
     n_r = sum(r["params"] for r in lay["rules"])
     n_ps = sum(p["states"] for p in lay["pops"])
     n_rs = sum(r["states"] for r in lay["rules"])
-    cuts = [1, n_p, n_w, n_q, n_r, n_ps, n_rs]
+    n_dw = len(lay.get("dense", []))
+    n_ds = sum(1 for d in lay.get("dense", []) if d["delay"])
+    cuts = [1, n_p, n_w, n_q, n_r, n_dw, n_ps, n_rs, n_ds]
     out, k = {}, 0
-    for name, n in zip(("tw", "iext", "wins", "q", "r", "ps", "rs"), cuts):
+    for name, n in zip(("tw", "iext", "wins", "q", "r", "dw", "ps", "rs", "ds"), cuts):
         out[name] = list(flat[k:k + n])
         k += n
     return out
@@ -582,8 +666,9 @@ def _make_fn() -> Any:
             like = parts["iext"][0]
             outs = [like.new_empty((T, B, p["N"])) for p in ng.layout["pops"]]
             itot = [like.new_empty((T, B, p["N"])) for p in ng.layout["pops"]]
-            finals = [torch.empty_like(s) for s in parts["ps"] + parts["rs"]]
-            inputs = [tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["ps"] + parts["rs"]
+            finals = [torch.empty_like(s) for s in parts["ps"] + parts["rs"] + parts["ds"]]
+            inputs = ([tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["dw"] + parts["ps"] + parts["rs"]
+                      + parts["ds"])
             # the row frames every K steps, for the backward, where they fit the budget (else it recomputes them)
             n_cp = B * -(-T // segment(T)) * ng.layout["frame"]
             keep = any(ctx.needs_input_grad) and n_cp * like.element_size() <= CHECKPOINT_BYTES
@@ -608,12 +693,27 @@ def _make_fn() -> Any:
             g_wins = [torch.zeros_like(x) for x in parts["wins"]]
             g_q = [torch.zeros_like(x) for x in parts["q"]]
             g_r = [torch.zeros_like(x) for x in parts["r"]]
-            g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"]]
+            g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"] + parts["ds"]]
             ptrs = list(saved) + [ctx.cp] + g_out + g_fin + g_iext + g_wins + g_q + g_r + g_st
             ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, ptrs, ctx.kinds, ctx.slopes)
             if ctx.cp is not None:
                 ng.give(ctx.cp)
                 ctx.cp = None
-            return (None, None, None, None, *g_iext, *g_wins, *g_q, *g_r, *g_st)
+            # a projection between populations of the group: dL/dW = sum over steps and rows of s (its source's
+            # output, or for a delayed one the output of the step before) times the bar of the target's current
+            outs = saved[n_in:n_in + n_p]
+            g_dw, delays = [], iter(parts["ds"])
+            for d in ng.layout.get("dense", []):
+                src = outs[d["source"]]
+                if d["delay"]:
+                    src = torch.cat([next(delays).unsqueeze(0), src[:-1]])
+                g_dw.append(src.reshape(-1, src.shape[-1]).t() @ g_iext[d["target"]].reshape(-1, g_iext[d["target"]].shape[-1]))
+            k = 0
+            for r in ng.layout["rules"]:  # W0 of a plastic projection from the group: its current's part too
+                if r.get("src_pop") is not None:
+                    src, gi = outs[r["src_pop"]], g_iext[r["pop"]]
+                    g_r[k] += src.reshape(-1, src.shape[-1]).t() @ gi.reshape(-1, gi.shape[-1])
+                k += r["params"]
+            return (None, None, None, None, *g_iext, *g_wins, *g_q, *g_r, *g_dw, *g_st)
 
     return GroupFn
