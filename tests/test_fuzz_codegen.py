@@ -317,12 +317,13 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
 
 @settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post"]), smooth=st.booleans(),
-       T=st.sampled_from([1, 2, 5, 7]), keep=st.booleans(), recurrent=st.booleans())
-def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, keep: bool, recurrent: bool,
+       T=st.sampled_from([1, 2, 5, 7]), segments=st.sampled_from(["one", "kept", "recomputed"]), recurrent=st.booleans())
+def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, segments: str, recurrent: bool,
                                    tmp_path_factory, monkeypatch) -> None:
     """The stepped group as one C kernel per batch row (backends/torch/native_group.py) against the eager
     stepped loop: outputs, final states and the gradients of parameters, inputs and start states, from random
-    start states, with the backward's checkpoints kept by the forward or recomputed; feed-forward, or with a
+    start states, the backward in one segment or in ⌈√T⌉-step ones (checkpoints kept by the forward or
+    recomputed); feed-forward, or with a
     delayed recurrent projection, a same-step projection and a plastic one between populations of the group."""
     from snnspec.backends.torch import native_group
 
@@ -332,7 +333,9 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
     model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)
     if not _native_used(model):
         pytest.skip("no C compiler: the native kernels are not built")
-    monkeypatch.setattr(native_group, "CHECKPOINT_BYTES", (1 << 30) if keep else 0)
+    if segments != "one":  # segments of ⌈√T⌉ steps, their checkpoints kept by the forward or recomputed
+        monkeypatch.setattr(native_group, "REPLAY_BYTES", 0)
+        monkeypatch.setattr(native_group, "CHECKPOINT_BYTES", (1 << 30) if segments == "kept" else 0)
     calls: list[str] = []
     original = native_group.NativeGroup.call
     monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])

@@ -11,9 +11,10 @@ computed outside, plus ``s_pre · dW`` of every plastic projection into it), its
 step. The C is printed from the same SSA programs and adjoint plans as the other kernels
 (``native.neuron_step_lines`` / ``neuron_adjoint_lines``, ``native.rule_forward_nest`` / ``rule_backward_nest``).
 
-The backward recomputes instead of storing: per row it reruns the window from the start state keeping a
-checkpoint every K = ⌈√T⌉ steps, then, segment by segment from the last, reruns the K steps keeping each step's
-state and walks them backwards with the bars of the row's state in a frame of its own. Nothing of synapse size
+The backward recomputes instead of storing: per row it reruns the window from the start state into T + 1
+frames and walks them backwards with the bars of the row's state in a frame of its own; where T + 1 frames do
+not fit ``REPLAY_BYTES`` it works in segments of K = ⌈√T⌉ steps from checkpoints every K steps (kept by the
+forward, or recomputed), the last segment first. Nothing of synapse size
 is saved per step; the cost is two forward passes of the cheap part. The gradient of ``W0`` through the
 current is the time-batched matmul's (outside); the kernel returns the current's bar ``∂L/∂Iext``.
 """
@@ -564,7 +565,7 @@ class NativeGroup(Native):
         self._pool: list[Any] = []  # checkpoint buffers whose backward has run
 
     def call(self, fname: str, T: int, B: int, ptrs: list[Any], kinds: list[str], slopes: list[float]) -> None:  # type: ignore[override]
-        """Run ``<fname>_<f32|f64>`` (segments of K = ⌈√T⌉ steps) on the tensors ``ptrs`` (None: a null pointer)."""
+        """Run ``<fname>_<f32|f64>`` (backward segments of ``segment`` steps) on ``ptrs`` (None: a null pointer)."""
         import torch
 
         like = ptrs[0]
@@ -572,7 +573,8 @@ class NativeGroup(Native):
         arr = (ctypes.c_void_p * len(ptrs))(*[None if t is None else t.data_ptr() for t in ptrs])
         ks = (ctypes.c_int64 * max(1, len(kinds)))(*[KINDS.get(k, 0) for k in kinds])
         ss = (ctypes.c_double * max(1, len(slopes)))(*slopes)
-        fn(ctypes.c_int64(T), ctypes.c_int64(B), ctypes.c_int64(segment(T)), arr, ks, ss, ctypes.c_int(torch.get_num_threads()))
+        K = segment(T, self.layout["frame"] * like.element_size())
+        fn(ctypes.c_int64(T), ctypes.c_int64(B), ctypes.c_int64(K), arr, ks, ss, ctypes.c_int(torch.get_num_threads()))
 
     def take(self, n: int, like: Any) -> Any:
         """A buffer of ``n`` elements like ``like``: a returned one if one fits (a fresh one of this size would
@@ -603,8 +605,16 @@ class NativeGroup(Native):
 CHECKPOINT_BYTES = 256 << 20
 
 
-def segment(T: int) -> int:
-    """K = ⌈√T⌉: the backward keeps T / K checkpoints and K + 1 frames per row."""
+#: per thread, the frames one backward segment replays into may take this many bytes: then the segment is the
+#: whole window (no checkpoints at all; SMA, T 30: 31 frames, 3 MB, and 54 against 59 ms a window at K = 6)
+REPLAY_BYTES = 8 << 20
+
+
+def segment(T: int, frame_bytes: int = 0) -> int:
+    """The backward's segment length K: T when T + 1 row frames fit ``REPLAY_BYTES``, else ⌈√T⌉ (T / K
+    checkpoints and K + 1 frames per row)."""
+    if (T + 1) * frame_bytes <= REPLAY_BYTES:
+        return max(T, 1)
     return max(1, math.isqrt(T - 1) + 1) if T > 1 else 1
 
 
@@ -670,8 +680,9 @@ def _make_fn() -> Any:
             inputs = ([tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["dw"] + parts["ps"] + parts["rs"]
                       + parts["ds"])
             # the row frames every K steps, for the backward, where they fit the budget (else it recomputes them)
-            n_cp = B * -(-T // segment(T)) * ng.layout["frame"]
-            keep = any(ctx.needs_input_grad) and n_cp * like.element_size() <= CHECKPOINT_BYTES
+            n_seg = -(-T // segment(T, ng.layout["frame"] * like.element_size()))
+            n_cp = B * n_seg * ng.layout["frame"]  # (one segment: the start state is the only checkpoint)
+            keep = any(ctx.needs_input_grad) and n_seg > 1 and n_cp * like.element_size() <= CHECKPOINT_BYTES
             cp = ng.take(n_cp, like) if keep else None
             ng.call(f"{ng.layout['name']}_fwd", T, B, inputs + outs + itot + finals + [cp], kinds, slopes)
             ctx.ng, ctx.kinds, ctx.slopes, ctx.T, ctx.B = ng, kinds, slopes, T, B
