@@ -137,7 +137,6 @@ class _Printer:
                 self.off[("d", d, 0)] = n
                 n += pops[dn.source].N
         self.frame = n
-        self.ptrs: list[str] = []  # struct field per pointer, in the order of ``p``
 
     # -- pointers -----------------------------------------------------------------------------------
     def _inputs(self) -> list[str]:
