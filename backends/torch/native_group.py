@@ -7,16 +7,18 @@ here turns the loops around: for one batch row at a time (rows in parallel) it r
 row's state — a few ``pre × post`` arrays — staying in the core's cache.
 
 One step of a row, in the group's task order: each population's current (the time-batched part ``Iext``
-computed outside, plus ``s_pre · dW`` of every plastic projection into it), its neuron step, then each rule
-step. The C is printed from the same SSA programs and adjoint plans as the other kernels
+computed outside, plus ``s_pre · dW`` of every plastic projection into it, plus ``s · W`` of projections from
+other group populations: this step's output, or through a one-step delay state), its neuron step, then each
+rule step. The C is printed from the same SSA programs and adjoint plans as the other kernels
 (``native.neuron_step_lines`` / ``neuron_adjoint_lines``, ``native.rule_forward_nest`` / ``rule_backward_nest``).
 
 The backward recomputes instead of storing: per row it reruns the window from the start state into T + 1
 frames and walks them backwards with the bars of the row's state in a frame of its own; where T + 1 frames do
 not fit ``REPLAY_BYTES`` it works in segments of K = ⌈√T⌉ steps from checkpoints every K steps (kept by the
-forward, or recomputed), the last segment first. Nothing of synapse size
-is saved per step; the cost is two forward passes of the cheap part. The gradient of ``W0`` through the
-current is the time-batched matmul's (outside); the kernel returns the current's bar ``∂L/∂Iext``.
+forward, or recomputed), the last segment first. Nothing of synapse size is saved per step; the cost is one
+more forward pass of the group (two with recomputed checkpoints). Weight gradients through currents are formed
+outside the C: the time-batched matmul's by autograd, the in-group projections' from the saved output windows
+and the kernel's ``∂L/∂Iext``.
 """
 
 from __future__ import annotations
