@@ -387,6 +387,8 @@ def test_window_shapes_are_checked() -> None:
         model.run({**ok, "privileged": torch.randn(5, 3, 4)}, model.init_state(3))
     with pytest.raises(ValueError, match="init_state\\(3\\)"):
         model.run(ok, model.init_state(2))
+    with pytest.raises(ValueError, match="input 'obs' is torch.float64 on cpu but the model is torch.float32"):
+        model.run({**ok, "obs": ok["obs"].double()}, model.init_state(3))
 
 
 def test_double_backward_raises_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:

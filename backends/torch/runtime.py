@@ -473,6 +473,12 @@ class Runtime(nn.Module):
             raise ValueError(f"the inputs of a window are [T, B, ...] with one T and one B; got {shapes}")
         if T == 0:
             raise ValueError(f"an empty window: the inputs have T = 0 steps ({shapes})")
+        dev = self.device
+        for k, v in inputs.items():
+            other_device = v.device.type != dev.type or (dev.index is not None and v.device.index not in (None, dev.index))
+            if v.is_floating_point() and v.dtype != self._dtype or other_device:
+                raise ValueError(f"input '{k}' is {v.dtype} on {v.device} but the model is {self._dtype} on {self.device}: "
+                                 f"pass it as .to({self._dtype}, '{self.device}') or load the model with dtype={v.dtype}")
         t_state = state.get("t")
         if isinstance(t_state, Tensor) and t_state.dim() == 1 and t_state.shape[0] != B:
             raise ValueError(f"the state holds {t_state.shape[0]} samples but the inputs {B} ({shapes}); "
