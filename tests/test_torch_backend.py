@@ -403,3 +403,23 @@ def test_double_backward_raises_a_clear_error(monkeypatch: pytest.MonkeyPatch) -
             (g,) = torch.autograd.grad(out["action"].pow(2).sum(), model.params[param], create_graph=True)
             with pytest.raises(RuntimeError, match="differentiate twice"):
                 g.pow(2).sum().backward()
+
+
+def test_group_kernel_chains_windows_with_resets(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two windows in one graph with a row reset between them (window 2's start-state bars are window 1's
+    final-state seeds): the gradients through the group kernel equal the eager loop's."""
+    grads = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model = snnspec.load(SPECS / "sma.yaml", dtype=torch.float64)
+        g = torch.Generator().manual_seed(5)
+        xs = [{"obs": torch.randn(7, 3, 48, generator=g, dtype=torch.float64) * 2,
+               "privileged": torch.randn(7, 3, 4, generator=g, dtype=torch.float64)} for _ in range(2)]
+        o1, st = model.run(xs[0], model.init_state(3))
+        st = model.reset_rows(st, torch.tensor([False, True, False]))
+        o2, st = model.run(xs[1], st)
+        (o1["action"].pow(2).sum() + o2["action"].sin().sum() + model.trace_penalty(st)).backward()
+        grads.append({n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None})
+    assert grads[0].keys() == grads[1].keys()
+    for k in grads[1]:
+        torch.testing.assert_close(grads[0][k], grads[1][k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
