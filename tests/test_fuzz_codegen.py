@@ -140,6 +140,9 @@ def rule_specs(draw, index: str = "post") -> str:
     e_post = draw(rule_expressions(post, 2))
     e_syn = draw(rule_expressions(syn, 2))
     e_w = draw(rule_expressions(syn, 2))
+    # the pre trace plain linear half the time (x_pre = g x_pre + s_pre: an input's bar is then one final's bar,
+    # which the step itself adds to: the case a "passed straight through" shortcut once got wrong)
+    u_pre = draw(st.sampled_from([f"clip(g * x_pre + s_pre + 0.1 * {e_pre}, -3, 3)", "g * x_pre + s_pre"]))
     return f"""snnspec: 1
 name: rule_fuzz
 include: [lib/neurons]
@@ -157,7 +160,7 @@ rules:
       q: {{scope: post}}
     update:
       - q = 0.5 * s_post + 0.1 * x_post
-      - x_pre = clip(g * x_pre + s_pre + 0.1 * {e_pre}, -3, 3)
+      - x_pre = {u_pre}
       - x_post = clip(g * x_post + s_post + 0.1 * {e_post}, -3, 3)
       - E = clip(g * E + lr * {e_syn}, -3, 3)
       - W = clip(W + 0.05 * M * E + 0.01 * {e_w} + 0.02 * q, -2, 2)
@@ -264,11 +267,11 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
       surrogate: {function: atan, slope: 2.0}
 """
     if recurrent:  # b recurrent through a delay, c fed by b in the same step, plastic b -> c inside the group
-        m_b, m_c = ("m[0:4]", "m[4:7]") if index == "pre" else ("m[0:3]", "m[3:5]")
+        m_b, m_c = {"pre": ("m[0:4]", "m[4:7]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:18]")}[index]
         return head + f"""network:
   inputs:
     x: {{size: 3}}
-    m: {{size: 8}}
+    m: {{size: 20}}
   populations:
     a: {{model: lif, size: 4}}
     b: {{model: lif, size: 3}}
@@ -289,11 +292,11 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
   outputs:
     y: y
 """
-    m_b, m_c = ("m[0:4]", "m[4:8]") if index == "pre" else ("m[0:3]", "m[3:5]")
+    m_b, m_c = {"pre": ("m[0:4]", "m[4:8]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:20]")}[index]
     return head + f"""network:
   inputs:
     x: {{size: 3}}
-    m: {{size: 8}}
+    m: {{size: 20}}
   populations:
     a: {{model: lif, size: 4}}
     b: {{model: lif, size: 3}}
@@ -316,7 +319,7 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
 
 
 @settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-@given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post"]), smooth=st.booleans(),
+@given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post", "synapse"]), smooth=st.booleans(),
        T=st.sampled_from([1, 2, 5, 7]), segments=st.sampled_from(["one", "kept", "recomputed"]), recurrent=st.booleans())
 def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, segments: str, recurrent: bool,
                                    tmp_path_factory, monkeypatch) -> None:
@@ -342,7 +345,7 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
     g = torch.Generator().manual_seed(seed)
     B = 3
     X = {"x": torch.rand(T, B, 3, generator=g, dtype=torch.float64) * 2.0,
-         "m": torch.randn(T, B, 8, generator=g, dtype=torch.float64)}
+         "m": torch.randn(T, B, 20, generator=g, dtype=torch.float64)}
     w = torch.randn(T, B, 2, generator=g, dtype=torch.float64)
     start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
     results = []

@@ -495,14 +495,17 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
     rname = f"rule_{variant or e.rule.name}"
     seeds = [f for f in final if f in live]
     grad_inputs = [x for x in inputs if x in has_bar and x != "t"]
-    # a gradient that is one seed passed straight through (dW__0's = dW__1's): handed back, not copied
+    # a gradient that is one seed passed straight through (dW__0's = dW__1's): handed back, not copied. Only for
+    # a final nothing in the step reads: otherwise its bar is the seed plus what the step adds to it
     from snnspec.expr.nodes import Sym as _Sym
 
     passthrough = {}
+    read_in_step = {b.var for b in lines}
     for x in grad_inputs:
         terms = [b.term for b in lines if b.var == x]
         if (len(terms) == 1 and isinstance(terms[0], _Sym) and terms[0].name.endswith("_bar")
                 and terms[0].name[:-4] in final and terms[0].name[:-4] in live and x not in final
+                and terms[0].name[:-4] not in read_in_step
                 and scopes.get(x) == scopes.get(start[final.index(terms[0].name[:-4])])):
             passthrough[x] = final.index(terms[0].name[:-4])
     grad_inputs = [x for x in grad_inputs if x not in passthrough]
@@ -923,8 +926,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                  rules: dict[str, dict[str, Any]], window_of: Any) -> dict[str, Any] | None:
     """The stepped group as one native kernel (native_group.py), or None where it does not apply: the group holds
     only populations and rules, each population's inputs come from outside the group (plastic or not, no delays),
-    its model prints as C without learnable parameters, every rule prints as C and reads its modulators
-    (per pre- or post-synaptic neuron, or one per projection) from outside the group."""
+    its model prints as C, every rule prints as C and reads its modulators from outside the group."""
     from snnspec.backends.torch import native_group as ng
 
     projs = ir.projections()
@@ -986,7 +988,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
         mods = {}
         for m, index in e.rule.modulators.items():
             r = routes[f"{e.name}.{m}"]
-            if r.source in in_group or index == "synapse":
+            if r.source in in_group:
                 return None
             mods[m] = (win(r.source), r.lo, index)
         inside = e.source in in_group
