@@ -992,9 +992,13 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                 return None
             mods[m] = (win(r.source), r.lo, index)
         inside = e.source in in_group
+        # an input whose bar is a final's passed through (s_pre of x_pre = a x_pre + s_pre): the step kernel hands
+        # the seed back; here the bar is stored like any other (only a start's stays in place, in the frame)
+        n_start = len(parts["state_scopes"])
+        grads = parts["grads"] + [x for x in parts["passthrough"] if x not in parts["inputs"][:n_start]]
         grules.append(ng.GroupRule(e.name, e.pre, e.post, pop_names.index(e.target), -1 if inside else win(e.source),
                                    parts["prog"], parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
-                                   parts["recompute"], parts["adjoint"], parts["seeds"], parts["grads"],
+                                   parts["recompute"], parts["adjoint"], parts["seeds"], grads,
                                    parts["passthrough"], parts["state_scopes"], mods, parts["params"],
                                    pop_names.index(e.source) if inside else None))
         rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
