@@ -268,31 +268,15 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
 """
     if recurrent:  # b recurrent through a delay, c fed by b in the same step, plastic b -> c inside the group
         m_b, m_c = {"pre": ("m[0:4]", "m[4:7]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:18]")}[index]
-        return head + f"""network:
-  inputs:
-    x: {{size: 3}}
-    m: {{size: 20}}
-  populations:
-    a: {{model: lif, size: 4}}
-    b: {{model: lif, size: 3}}
-    c: {{model: lif_learn, size: 2}}
-  readouts:
-    y: {{model: li, size: 2, params: {{beta: 0.5}}}}
-  projections:
-    - {{from: x, to: a, weight: {{dist: uniform, low: 0.0, high: 1.5}}}}
-    - {{name: p1, from: a, to: b, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
-    - {{name: rec, from: b, to: b, delay: 1, weight: {{dist: uniform, low: -0.5, high: 0.8}}}}
-    - {{name: p2, from: b, to: c, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
-    - {{name: bc, from: b, to: c, weight: {{dist: uniform, low: -0.5, high: 0.5}}}}
-    - {{from: b, to: y}}
-    - {{from: c, to: y}}
-  routes:
-    - {{from: "{m_b}", to: p1.M}}
-    - {{from: "{m_c}", to: p2.M}}
-  outputs:
-    y: y
+        middle = """    - {name: rec, from: b, to: b, delay: 1, weight: {dist: uniform, low: -0.5, high: 0.8}}
+    - {name: p2, from: b, to: c, rule: random_rule, weight: {dist: uniform, low: 0.0, high: 1.0}}
+    - {name: bc, from: b, to: c, weight: {dist: uniform, low: -0.5, high: 0.5}}
 """
-    m_b, m_c = {"pre": ("m[0:4]", "m[4:8]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:20]")}[index]
+    else:
+        m_b, m_c = {"pre": ("m[0:4]", "m[4:8]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:20]")}[index]
+        middle = """    - {name: p2, from: a, to: c, rule: random_rule, weight: {dist: uniform, low: 0.0, high: 1.0}}
+    - {from: x, to: b, weight: {dist: uniform, low: -0.5, high: 0.5}}
+"""
     return head + f"""network:
   inputs:
     x: {{size: 3}}
@@ -306,9 +290,7 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
   projections:
     - {{from: x, to: a, weight: {{dist: uniform, low: 0.0, high: 1.5}}}}
     - {{name: p1, from: a, to: b, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
-    - {{name: p2, from: a, to: c, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
-    - {{from: x, to: b, weight: {{dist: uniform, low: -0.5, high: 0.5}}}}
-    - {{from: b, to: y}}
+{middle}    - {{from: b, to: y}}
     - {{from: c, to: y}}
   routes:
     - {{from: "{m_b}", to: p1.M}}

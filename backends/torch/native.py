@@ -474,17 +474,10 @@ class NativeRule(Native):
     """A rule step's forward in C: ``forward(inputs, out_shapes)`` allocates the outputs and runs the kernel."""
 
     def forward(self, fname: str, B: int, P: int, Q: int, inputs: list[Any], out_scopes: list[str]) -> list[Any]:
-        import torch
-
         like = inputs[0]
         inputs = [_unit_j(t) for t in inputs]
         outs = [like.new_empty(((B,) if "b" in sc else ()) + (P if "i" in sc else 1, Q if "j" in sc else 1)) for sc in out_scopes]
-        ptrs = list(inputs) + outs
-        st = [s for t in ptrs for s in strides_bij(t)]
-        fn = getattr(self._lib, f"{fname}_fwd_{'f32' if like.dtype == torch.float32 else 'f64'}")
-        arr = (ctypes.c_void_p * len(ptrs))(*[t.data_ptr() for t in ptrs])
-        sts = (ctypes.c_int64 * len(st))(*st)
-        fn(ctypes.c_int64(B), ctypes.c_int64(P), ctypes.c_int64(Q), arr, sts, ctypes.c_int(torch.get_num_threads()))
+        self._run(f"{fname}_fwd", B, P, Q, list(inputs) + outs)
         return outs
 
     def backward(self, fname: str, B: int, P: int, Q: int, saved: list[Any], seeds: list[Any], seed_like: list[int],
@@ -492,17 +485,21 @@ class NativeRule(Native):
         """Gradients of ``saved[k]`` for k in ``grad_of`` (``zeroed``: a parameter, summed over the batch)."""
         import torch
 
-        like = saved[0]
         saved = [_unit_j(t) for t in saved]
         seeds = [torch.zeros_like(saved[k]) if t is None else _unit_j(t) for t, k in zip(seeds, seed_like)]
         grads = [torch.zeros_like(saved[k]) if z else torch.empty_like(saved[k]) for k, z in zip(grad_of, zeroed)]
-        ptrs = list(saved) + list(seeds) + grads
+        self._run(f"{fname}_bwd", B, P, Q, list(saved) + list(seeds) + grads)
+        return grads
+
+    def _run(self, fname: str, B: int, P: int, Q: int, ptrs: list[Any]) -> None:
+        """Call ``<fname>_<f32|f64>`` on ``ptrs`` with their (b, i, j) strides."""
+        import torch
+
         st = [s for t in ptrs for s in strides_bij(t)]
-        fn = getattr(self._lib, f"{fname}_bwd_{'f32' if like.dtype == torch.float32 else 'f64'}")
+        fn = getattr(self._lib, f"{fname}_{'f32' if ptrs[0].dtype == torch.float32 else 'f64'}")
         arr = (ctypes.c_void_p * len(ptrs))(*[t.data_ptr() for t in ptrs])
         sts = (ctypes.c_int64 * len(st))(*st)
         fn(ctypes.c_int64(B), ctypes.c_int64(P), ctypes.c_int64(Q), arr, sts, ctypes.c_int(torch.get_num_threads()))
-        return grads
 
 
 def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str], recompute: list[Any],

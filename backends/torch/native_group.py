@@ -175,7 +175,7 @@ class _Printer:
         return f
 
     # -- one step forward ---------------------------------------------------------------------------
-    def _pop_forward(self, p: int, save: bool) -> list[str]:
+    def _pop_forward(self, p: int) -> list[str]:
         pop = self.pops[p]
         prog, info = pop.prog, pop.info
         pr = CPrinter(_names(prog, info["params"]))
@@ -214,8 +214,7 @@ class _Printer:
         L += ["        const REAL_T I_in = Ic[n]; const REAL_T t_now = tnow; (void)t_now;"]
         L += ["        " + ln for ln in native.neuron_step_lines(prog, info, pr)]
         L += [f"        t->Y{p}[n] = {pr.sym(prog.out)};"]
-        if save:
-            L += [f"        c->out{p}[{row} + n] = {pr.sym(prog.out)};", f"        c->itot{p}[{row} + n] = I_in;"]
+        L += [f"        if (save) {{ c->out{p}[{row} + n] = {pr.sym(prog.out)}; c->itot{p}[{row} + n] = I_in; }}"]
         L += [f"        O{s}[n] = {pr.sym(prog.final[v])};" for s, v in enumerate(prog.state)]
         L += ["    }", "}"]
         return L
@@ -379,13 +378,8 @@ class _Printer:
         fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
                     "                         const REAL_T *restrict in, REAL_T *restrict out, int save) {",
                     "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)save;"]
-        fwd_save, fwd_nosave = [], []
-        for p in range(len(self.pops)):
-            fwd_save += self._pop_forward(p, True)
-            fwd_nosave += self._pop_forward(p, False)
         rules_f = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
-        fwd_step += ["    if (save) {"] + ["        " + ln for ln in fwd_save] + ["    } else {"]
-        fwd_step += ["        " + ln for ln in fwd_nosave] + ["    }"]
+        fwd_step += ["    " + ln for p in range(len(self.pops)) for ln in self._pop_forward(p)]
         for d, dn in enumerate(self.dense):  # the delay state: this step's output of the source, for the next
             if dn.delay:
                 fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) out[{self.off[('d', d, 0)]} + i] = t->Y{dn.source}[i];")
