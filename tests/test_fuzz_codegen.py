@@ -143,6 +143,19 @@ def rule_specs(draw, index: str = "post") -> str:
     # the pre trace plain linear half the time (x_pre = g x_pre + s_pre: an input's bar is then one final's bar,
     # which the step itself adds to: the case a "passed straight through" shortcut once got wrong)
     u_pre = draw(st.sampled_from([f"clip(g * x_pre + s_pre + 0.1 * {e_pre}, -3, 3)", "g * x_pre + s_pre"]))
+    # the synapse updates clipped (the group's backward replays the window), or affine in E and W with constant
+    # coefficients (it runs the steps in reverse, snnspec/expr/invert.py), W's update after E's or before it
+    # (then it reads E before the step: inverted in that order)
+    form = draw(st.sampled_from(["clipped", "affine", "affine_w_first"]))
+    u_e = f"clip(g * E + lr * {e_syn}, -3, 3)"
+    u_w = f"clip(W + 0.05 * M * E + 0.01 * {e_w} + 0.02 * q, -2, 2)"
+    if form != "clipped":
+        free = [x for x in syn if x not in ("E", "W")]
+        u_e = f"0.9 * E + lr * {draw(rule_expressions(free, 2))}"
+        u_w = f"W + 0.05 * M * E + 0.01 * {draw(rule_expressions(free + ['E'] * (form == 'affine'), 2))} + 0.02 * q"
+    updates = [f"E = {u_e}", f"W = {u_w}"]
+    if form == "affine_w_first":
+        updates.reverse()
     return f"""snnspec: 1
 name: rule_fuzz
 include: [lib/neurons]
@@ -162,8 +175,8 @@ rules:
       - q = 0.5 * s_post + 0.1 * x_post
       - x_pre = {u_pre}
       - x_post = clip(g * x_post + s_post + 0.1 * {e_post}, -3, 3)
-      - E = clip(g * E + lr * {e_syn}, -3, 3)
-      - W = clip(W + 0.05 * M * E + 0.01 * {e_w} + 0.02 * q, -2, 2)
+      - {updates[0]}
+      - {updates[1]}
 network:
   inputs:
     x: {{size: 3}}
@@ -249,6 +262,12 @@ def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path
         torch.testing.assert_close(gp1[k], gp0[k], rtol=1e-10, atol=1e-12, msg=lambda m: f"{k}: {m}\n{spec}")
 
 
+def _group_kernel(model):
+    import sys
+
+    return sys.modules[type(model).__module__].NATIVE_group
+
+
 def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
     """The random rule on two plastic projections into two stepped populations, one of which also has a
     non-plastic input and the other learnable neuron parameters; the modulator per pre- or post-synaptic neuron."""
@@ -302,13 +321,14 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
 
 @settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post", "synapse"]), smooth=st.booleans(),
-       T=st.sampled_from([1, 2, 5, 7]), segments=st.sampled_from(["one", "kept", "recomputed"]), recurrent=st.booleans())
+       T=st.sampled_from([1, 2, 5, 7]), segments=st.sampled_from(["reversed", "reversed", "one", "kept", "recomputed"]),
+       recurrent=st.booleans())
 def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, segments: str, recurrent: bool,
                                    tmp_path_factory, monkeypatch) -> None:
     """The stepped group as one C kernel per batch row (backends/torch/native_group.py) against the eager
     stepped loop: outputs, final states and the gradients of parameters, inputs and start states, from random
-    start states, the backward in one segment or in ⌈√T⌉-step ones (checkpoints kept by the forward or
-    recomputed); feed-forward, or with a
+    start states, the backward running the steps in reverse (affine rules), replaying them in one segment or in
+    ⌈√T⌉-step ones (checkpoints kept by the forward or recomputed); feed-forward, or with a
     delayed recurrent projection, a same-step projection and a plastic one between populations of the group."""
     from snnspec.backends.torch import native_group
 
@@ -318,9 +338,13 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
     model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)
     if not _native_used(model):
         pytest.skip("no C compiler: the native kernels are not built")
-    if segments != "one":  # segments of ⌈√T⌉ steps, their checkpoints kept by the forward or recomputed
-        monkeypatch.setattr(native_group, "REPLAY_BYTES", 0)
-        monkeypatch.setattr(native_group, "CHECKPOINT_BYTES", (1 << 30) if segments == "kept" else 0)
+    reverse = _group_kernel(model).layout["reversible"] and segments == "reversed"
+    # set every time (hypothesis runs all examples inside one monkeypatch): "reversed" where the rules invert
+    # (else replayed in one segment), "one" replayed in one segment, else in segments of ⌈√T⌉ steps, their
+    # checkpoints kept by the forward or recomputed
+    monkeypatch.setattr(native_group, "REVERSE_LOG_GAIN", 2.0 if segments == "reversed" else -1.0)
+    monkeypatch.setattr(native_group, "REPLAY_BYTES", (8 << 20) if segments in ("reversed", "one") else 0)
+    monkeypatch.setattr(native_group, "CHECKPOINT_BYTES", 0 if segments == "recomputed" else (1 << 30))
     calls: list[str] = []
     original = native_group.NativeGroup.call
     monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
@@ -344,7 +368,7 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
         grads.update({f"start {k}": v.grad.clone() for k, v in st0.items() if v.grad is not None})
         results.append(({k: v.detach() for k, v in out.items()}, {k: v.detach() for k, v in st1.items()}, grads))
         if native == "1":
-            assert calls == ["group_fwd", "group_bwd"], calls  # the group ran in C
+            assert calls == ["group_fwd", "group_bwdr" if reverse else "group_bwd"], calls  # the group ran in C
     (o1, s1, g1), (o0, s0, g0) = results
     for k in o0:
         torch.testing.assert_close(o1[k], o0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"output {k}: {m}\n{spec}")

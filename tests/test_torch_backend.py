@@ -337,14 +337,19 @@ def test_native_kernels_fall_back_without_a_compiler(tmp_path: Path, monkeypatch
         torch.testing.assert_close(out["action"], ref["action"], rtol=0, atol=0)
 
 
-def test_sma_plastic_group_runs_in_c_and_equals_eager(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("backward", ["reversed", "replayed"])
+def test_sma_plastic_group_runs_in_c_and_equals_eager(backward: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """The paper's network: its stepped group (h3 and the plastic projection) runs as the group kernel, and its
-    outputs, final state and every gradient equal the eager stepped loop's."""
+    outputs, final state and every gradient equal the eager stepped loop's; its backward runs the steps in
+    reverse (the rule's synapse states inverted, snnspec/expr/invert.py) or replays the window."""
     from snnspec.backends.torch import native_group
 
     model = snnspec.load(SPECS / "sma.yaml", dtype=torch.float64)
     if _group_kernel(model).lib() is None:
         pytest.skip("no C compiler: the native kernels are not built")
+    assert _group_kernel(model).layout["reversible"]
+    if backward == "replayed":
+        monkeypatch.setattr(native_group, "REVERSE_LOG_GAIN", -1.0)
     calls: list[str] = []
     original = native_group.NativeGroup.call
     monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
@@ -360,7 +365,7 @@ def test_sma_plastic_group_runs_in_c_and_equals_eager(monkeypatch: pytest.Monkey
         out, st = model.run(x, model.init_state(B), outputs=("action", "h3"))
         ((out["action"] * w).sum() + model.trace_penalty(st)).backward()
         results.append((out, st, {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}))
-    assert calls == ["group_fwd", "group_bwd"]
+    assert calls == ["group_fwd", "group_bwdr" if backward == "reversed" else "group_bwd"]
     (o1, s1, g1), (o0, s0, g0) = results
     for k in o0:
         torch.testing.assert_close(o1[k], o0[k], rtol=1e-12, atol=1e-12)
@@ -369,6 +374,42 @@ def test_sma_plastic_group_runs_in_c_and_equals_eager(monkeypatch: pytest.Monkey
     assert g1.keys() == g0.keys() and "plastic__lr" in {k.split(".")[-1] for k in g0}
     for k in g0:
         torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
+
+
+def test_reversed_backward_is_accurate_in_float32_over_long_windows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Float32, 150 steps from a trained-looking state (large traces and dW): the reversed backward rebuilds each
+    step's synapse state from the next with rounding, and its gradients still agree with the float64 eager
+    loop as closely as the replaying backward's do (both against the same float64 reference)."""
+    from snnspec.backends.torch import native_group
+
+    model = snnspec.load(SPECS / "sma.yaml")
+    if _group_kernel(model).lib() is None:
+        pytest.skip("no C compiler: the native kernels are not built")
+    assert native_group.reverses(_group_kernel(model).layout, 150)
+    g = torch.Generator().manual_seed(11)
+    T, B = 150, 2
+    x = {"obs": torch.randn(T, B, 48, generator=g) * 2, "privileged": torch.randn(T, B, 4, generator=g)}
+    w = torch.randn(T, B, 12, generator=g)
+    start = model.init_state(B)
+    for k in model.META["synapse_state"]:  # a state far from zero, as after many windows
+        start[k] = torch.randn(start[k].shape, generator=g) * 0.5
+
+    def grads(dtype: torch.dtype, native: str, gain: float) -> dict[str, torch.Tensor]:
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        monkeypatch.setattr(native_group, "REVERSE_LOG_GAIN", gain)
+        model.to(dtype)
+        model.zero_grad()
+        out, st = model.run({k: v.to(dtype) for k, v in x.items()}, {k: v.to(dtype) for k, v in start.items()})
+        ((out["action"] * w.to(dtype)).sum() + model.trace_penalty(st)).backward()
+        return {n: p.grad.double() for n, p in model.named_parameters() if p.grad is not None}
+
+    ref = grads(torch.float64, "0", 2.0)
+    rev, rep = grads(torch.float32, "1", 2.0), grads(torch.float32, "1", -1.0)
+    for k in ref:
+        scale = ref[k].abs().max().item() + 1e-30
+        err_rev = (rev[k] - ref[k]).abs().max().item() / scale
+        err_rep = (rep[k] - ref[k]).abs().max().item() / scale
+        assert err_rev < max(1e-4, 3 * err_rep), (k, err_rev, err_rep)
 
 
 def _group_kernel(model):

@@ -1000,7 +1000,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                                    parts["prog"], parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
                                    parts["recompute"], parts["adjoint"], parts["seeds"], grads,
                                    parts["passthrough"], parts["state_scopes"], mods, parts["params"],
-                                   pop_names.index(e.source) if inside else None))
+                                   pop_names.index(e.source) if inside else None, _inverse(parts)))
         rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
         rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
     source = ng.group_source("group", gpops, grules, widths, dense)
@@ -1011,7 +1011,11 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
               "pops": [{"N": p.N, "params": len(p.params), "states": len(p.prog.state)} for p in gpops],
               "rules": [{"params": len(r.params), "states": len(r.state_scopes), "pop": r.pop, "src_pop": r.src_pop}
                         for r in grules],
-              "dense": [{"target": d.target, "source": d.source, "delay": d.delay} for d in dense]}
+              "dense": [{"target": d.target, "source": d.source, "delay": d.delay} for d in dense],
+              # the backward runs the steps in reverse (no replay) where every rule's synapse states invert
+              "reversible": ng.reversible(grules),
+              "log_gain": max([0.0] + [r.inverse.log_gain for r in grules if r.inverse is not None]),
+              "small": ng.small_size(gpops, grules, dense)}
     lst = lambda xs: "[" + ", ".join(xs) + "]"  # noqa: E731
     lines = [f"I_{name} = {term}" for name, term in zip(pop_names, iext)]
     targets = ([f"Y_{n}" for n in pop_names] + [s for ss in pstates for s in ss] + [s for ss in rstates for s in ss]
@@ -1023,6 +1027,16 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     ready = [f"self.sg({m!r})[0]" for m in models]
     tensors = windows + [q for qs in qparams + rparams for q in qs] + dense_w + [s for ss in pstates + rstates for s in ss] + dstates
     return {"source": source, "layout": layout, "lines": lines, "ready": f"[{', '.join(ready)}], {', '.join(tensors)}"}
+
+
+def _inverse(parts: dict[str, Any]) -> Any:
+    """The rule step run backwards for its per-synapse states (dW included), or None (snnspec.expr.invert)."""
+    from snnspec.expr.invert import invert_step
+
+    n = len(parts["state_scopes"])
+    syn = [k for k, sc in enumerate(parts["state_scopes"]) if sc == "synapse"]
+    return invert_step(parts["prog"].forward, parts["inputs"], [parts["inputs"][k] for k in syn],
+                       [parts["finals"][k] for k in syn]) if n else None
 
 
 def _ident(expr: str) -> str:

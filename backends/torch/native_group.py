@@ -70,6 +70,7 @@ class GroupRule:
     mods: dict[str, tuple[int, int, str]] = field(default_factory=dict)  # input -> (window, offset, index)
     params: list[tuple[str, str]] = field(default_factory=list)  # input -> scope ("", i, j, ij); W0 first
     src_pop: int | None = None  # the presynaptic population when it is in the group (then ``src`` is unused)
+    inverse: Any = None  # the step run backwards (snnspec.expr.invert.Inverse) where every synapse state allows it
 
 
 @dataclass
@@ -100,6 +101,16 @@ def frame_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDe
     return (sum(p.N * len(p.prog.state) for p in pops)
             + sum(_size(sc, r.P, r.Q) for r in rules for sc in r.state_scopes)
             + sum(pops[d.source].N for d in dense or [] if d.delay))
+
+
+def reversible(rules: list[GroupRule]) -> bool:
+    """Whether the group's backward can run its steps in reverse: it has rules, and each inverts."""
+    return bool(rules) and all(r.inverse is not None for r in rules)
+
+
+def small_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDense] | None = None) -> int:
+    """Elements of the frame that are not per synapse (what a reversible group's forward saves per step)."""
+    return frame_size(pops, rules, dense) - sum(r.P * r.Q for r in rules for sc in r.state_scopes if sc == "synapse")
 
 
 def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int],
@@ -139,6 +150,11 @@ class _Printer:
                 self.off[("d", d, 0)] = n
                 n += pops[dn.source].N
         self.frame = n
+        # reversible: every rule's synapse states invertible; the forward then saves the rest of the frame per step
+        self.reversible = reversible(rules)
+        self.small = [(key, off) for key, off in self.off.items()
+                      if not (key[0] == "r" and rules[key[1]].state_scopes[key[2]] == "synapse")]
+        self.small_size = sum(self._entry_size(key) for key, _ in self.small)
 
     # -- pointers -----------------------------------------------------------------------------------
     def _inputs(self) -> list[str]:
@@ -158,7 +174,19 @@ class _Printer:
         f += [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
         f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
         f += [f"fd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
-        return f + ["cp"]
+        return f + ["cp", "nf"]
+
+    def _finals(self) -> list[str]:
+        f = [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        return f + [f"fd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
+
+    def _fields_bwdr(self) -> list[str]:
+        """The reversed backward's pointers: the backward's, with the saved small frames ``nf`` and the final
+        states in place of ``cp``."""
+        f = self._fields_bwd()
+        k = f.index("cp")
+        return f[:k] + ["nf"] + self._finals() + f[k + 1:]
 
     def _fields_bwd(self) -> list[str]:
         f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
@@ -319,6 +347,47 @@ class _Printer:
         L += ["}"]
         return L
 
+    def _rule_inverse(self, r: int) -> list[str]:
+        """The rule's step run backwards (``rule.inverse``): its synapse states before step k into ``before``
+        from ``after`` and the small frame of step k (already in ``before``)."""
+        rule = self.rules[r]
+        inv = rule.inverse
+        n_start = len(rule.state_scopes)
+        start_of = {x: k for k, x in enumerate(rule.inputs[:n_start])}
+        final_of = {x: k for k, x in enumerate(rule.finals)}
+
+        def frame(base: str, k: int) -> str:
+            return f"{base}[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+
+        def load(k: int, x: str, sc: Any) -> str:
+            if x in final_of and x not in rule.inputs:  # an inverted state after the step
+                return frame("after", final_of[x])
+            if x in start_of:  # a start that is not per synapse: the saved small frame
+                return frame("before", start_of[x])
+            if x == "s_post":
+                return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+            if x == "s_pre" and rule.src_pop is not None:
+                return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
+            return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
+
+        scopes = {x: rule.scopes[x] for x in inv.inputs if x in rule.scopes}
+        scopes.update({f: "bij" for f in inv.finals})
+        prog = type("InverseProgram", (), {"forward": inv.forward})
+        nest = native.rule_forward_nest(prog, inv.inputs, scopes, inv.targets, load,
+                                        lambda k, f, sc: frame("before", start_of[inv.starts[k]]))
+        if nest is None:
+            raise KeyError(rule.name)
+        lines, jvals = nest
+        self.arrays_i[r] = jvals
+        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
+        L += [f"    REAL_T *S_{v} = t->r{r}i_{v};" for v in jvals]
+        L += ["    " + ln for ln in lines]
+        for x in inv.unchanged:  # a synapse state the step does not write
+            off = self.off[("r", r, start_of[x])]
+            L.append(f"    memcpy(before + {off}, after + {off}, sizeof(REAL_T) * {rule.P * rule.Q});")
+        L += ["}"]
+        return L
+
     def _pop_backward(self, p: int) -> list[str]:
         pop = self.pops[p]
         prog, info = pop.prog, pop.info
@@ -374,6 +443,7 @@ class _Printer:
     def source(self) -> str:
         self.arrays_f: dict[int, list[str]] = {}
         self.arrays_b: dict[int, list[str]] = {}
+        self.arrays_i: dict[int, list[str]] = {}
         self.pbars: dict[int, list[tuple[str, str, int, int]]] = {}
         fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
                     "                         const REAL_T *restrict in, REAL_T *restrict out, int save) {",
@@ -384,7 +454,8 @@ class _Printer:
             if dn.delay:
                 fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) out[{self.off[('d', d, 0)]} + i] = t->Y{dn.source}[i];")
         fwd_step += ["    " + ln for ln in rules_f] + ["}"]
-        bwd_step = ["static void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+        # inlined where called: a step_bwd called from both backwards and compiled once ran 3x slower (55 against 175 ms)
+        bwd_step = ["static inline __attribute__((always_inline)) void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
                     "                         const REAL_T *restrict before, const REAL_T *restrict after, REAL_T *restrict bar) {",
                     "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)after;"]
         for p, pop in enumerate(self.pops):
@@ -404,6 +475,12 @@ class _Printer:
                 continue
             bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{w}[(k * c->B + b) * {self.widths[w]} + i] += t->SPB{r}[i];")
         bwd_step.append("}")
+        inv_step = []
+        if self.reversible:
+            inv_step = ["static inline __attribute__((always_inline)) void step_inv_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+                        "                         const REAL_T *restrict after, REAL_T *restrict before) {",
+                        "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow;"]
+            inv_step += ["    " + ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)] + ["}"]
 
         text = "#include <math.h>\n#include <stdint.h>\n#include <stdlib.h>\n#include <string.h>\n#include <tgmath.h>\n"
         for real, sfx in (("float", "f32"), ("double", "f64")):
@@ -411,12 +488,12 @@ class _Printer:
             for p, pop in enumerate(self.pops):  # the surrogate of population p: its model's kind, or smooth
                 unit.append(f"static inline REAL_T surrp{p}_SFX(int kind, REAL_T x, REAL_T slope) "
                             f"{{ return kind == 3 ? surr3_SFX(x, slope) : surr{pop.kind}_SFX(x, slope); }}")
-            unit += self._structs() + fwd_step + bwd_step + self._kernels()
+            unit += self._structs() + fwd_step + bwd_step + inv_step + self._kernels()
             text += "\n".join(unit).replace("REAL_T", real).replace("SFX", sfx) + "\n"
         return text
 
     def _structs(self) -> list[str]:
-        fields = list(dict.fromkeys(self._fields_fwd() + self._fields_bwd()))
+        fields = list(dict.fromkeys(self._fields_fwd() + self._fields_bwd() + self._fields_bwdr()))
         L = ["struct ctx_SFX {", "    int64_t T, B;", f"    int kind[{max(1, len(self.pops))}];",
              f"    double slope[{max(1, len(self.pops))}];"]
         L += [f"    REAL_T *{f};" for f in fields] + ["};"]
@@ -433,6 +510,7 @@ class _Printer:
             out.append((f"SPB{r}", rule.P))
             out += [(f"r{r}f_{v}", rule.Q) for v in self.arrays_f.get(r, [])]
             out += [(f"r{r}b_{v}", rule.Q) for v in self.arrays_b.get(r, [])]
+            out += [(f"r{r}i_{v}", rule.Q) for v in self.arrays_i.get(r, [])]
             out += [(f"r{r}_{buf}", size) for buf, _, size, _ in self.pbars.get(r, [])]
         return out
 
@@ -500,7 +578,7 @@ class _Printer:
         S = self.frame
         sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
         fwd = [f"void {self.name}_fwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_fwd())]
-        fwd += ["    const int64_t NS = (T + K - 1) / K;", "    #pragma omp parallel num_threads(nt)", "    {"]
+        fwd += [f"    const int64_t NS = (T + K - 1) / K, NF = {self.small_size}; (void)NF;", "    #pragma omp parallel num_threads(nt)", "    {"]
         fwd += ["        " + ln for ln in self._tls_alloc()]
         fwd += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
                 "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
@@ -508,6 +586,8 @@ class _Printer:
         fwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
         fwd += ["            for (int64_t k = 0; k < T; k++) {",
                 f"                if (c.cp && k % K == 0) memcpy(c.cp + (b * NS + k / K) * {S}, cur, sizeof(REAL_T) * {S});",
+                "                if (c.nf) {"] + ["                    " + ln for ln in self._small("c.nf + (b * T + k) * NF", "cur", True)] + [
+                "                }",
                 "                step_fwd_SFX(&c, &t, k, b, cur, nxt, 1);",
                 "                REAL_T *sw = cur; cur = nxt; nxt = sw;", "            }"]
         fwd += ["            " + ln for ln in self._store_frame("cur", "f", "fr")]
@@ -539,16 +619,53 @@ class _Printer:
                 "            }"]
         bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
         bwd += ["        }", "        free(fa); free(fb); free(bar); free(CPt); free(SN);"]
-        for p, pop in enumerate(self.pops):  # neuron parameter bars: summed over the threads
+        bwd += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
+        return fwd + bwd + (self._kernel_reversed() if self.reversible else [])
+
+    def _kernel_reversed(self) -> list[str]:
+        """The backward without replay: per row from the final frame, each step's synapse states before it from
+        those after it (``step_inv``), the rest of the frame from the small frames the forward saved (``nf``)."""
+        S = self.frame
+        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
+        L = [f"void {self.name}_bwdr_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_bwdr())]
+        L += [f"    (void)K; const int64_t NF = {self.small_size};", "    #pragma omp parallel num_threads(nt)", "    {"]
+        L += ["        " + ln for ln in self._tls_alloc()]
+        L += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+              f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+              "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
+              "            REAL_T *after = fa, *before = fb;"]
+        L += ["            " + ln for ln in self._load_frame("after", "f", "fr", False)]
+        L += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
+        L += ["            for (int64_t k = T - 1; k >= 0; k--) {"]
+        L += ["                " + ln for ln in self._small("c.nf + (b * T + k) * NF", "before", False)]
+        L += ["                step_inv_SFX(&c, &t, k, b, after, before);",
+              "                step_bwd_SFX(&c, &t, k, b, before, after, bar);",
+              "                REAL_T *sw = after; after = before; before = sw;", "            }"]
+        L += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
+        L += ["        }", "        free(fa); free(fb); free(bar);"]
+        L += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
+        return L
+
+    def _small(self, buf: str, frame: str, save: bool) -> list[str]:
+        """Copy the frame's entries that are not per synapse into (``save``) or out of the small frame ``buf``."""
+        L, n = [], 0
+        for key, off in self.small:
+            size = self._entry_size(key)
+            dst, src = (f"{buf} + {n}", f"{frame} + {off}") if save else (f"{frame} + {off}", f"{buf} + {n}")
+            L.append(f"memcpy({dst}, {src}, sizeof(REAL_T) * {size});")
+            n += size
+        return L
+
+    def _sum_bars(self) -> list[str]:
+        """After a backward: each thread adds its parameter bars to the gradients, then frees its arrays."""
+        L = []
+        for p, pop in enumerate(self.pops):  # neuron parameter bars
             for j, (_, size) in enumerate(pop.params):
-                bwd += ["        #pragma omp critical", "        {",
-                        f"            for (int64_t q = 0; q < {size}; q++) c.gq{p}_{j}[q] += t.LP{p}_{j}[q];", "        }"]
-        for r in range(len(self.rules)):  # parameter bars: summed over the threads
+                L += ["#pragma omp critical", "{", f"    for (int64_t q = 0; q < {size}; q++) c.gq{p}_{j}[q] += t.LP{p}_{j}[q];", "}"]
+        for r in range(len(self.rules)):  # rule parameter bars
             for buf, _, size, q in self.pbars.get(r, []):
-                bwd += ["        #pragma omp critical", "        {",
-                        f"            for (int64_t q = 0; q < {size}; q++) c.grp{r}_{q}[q] += t.r{r}_{buf}[q];", "        }"]
-        bwd += ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
-        return fwd + bwd
+                L += ["#pragma omp critical", "{", f"    for (int64_t q = 0; q < {size}; q++) c.grp{r}_{q}[q] += t.r{r}_{buf}[q];", "}"]
+        return L + self._tls_free()
 
 
 class NativeGroup(Native):
@@ -603,6 +720,17 @@ CHECKPOINT_BYTES = 256 << 20
 #: per thread, the frames one backward segment replays into may take this many bytes: then the segment is the
 #: whole window (no checkpoints at all; SMA, T 30: 31 frames, 3 MB, and 54 against 59 ms a window at K = 6)
 REPLAY_BYTES = 8 << 20
+
+
+#: a reversible group's backward walks the window backwards, without replay, when T · log_gain is at most this:
+#: rounding errors of the reconstructed synapse states then grow by at most e^2 over the window (SMA: log_gain
+#: 0.005 a step, so windows up to 400 steps). Negative: always replay
+REVERSE_LOG_GAIN = 2.0
+
+
+def reverses(layout: dict[str, Any], T: int) -> bool:
+    """Whether the backward of a window of T steps runs the steps in reverse (``<name>_bwdr``)."""
+    return bool(layout.get("reversible")) and T * layout.get("log_gain", 0.0) <= REVERSE_LOG_GAIN
 
 
 def segment(T: int, frame_bytes: int = 0) -> int:
@@ -674,15 +802,19 @@ def _make_fn() -> Any:
             finals = [torch.empty_like(s) for s in parts["ps"] + parts["rs"] + parts["ds"]]
             inputs = ([tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["dw"] + parts["ps"] + parts["rs"]
                       + parts["ds"])
-            # the row frames every K steps, for the backward, where they fit the budget (else it recomputes them)
+            grad = any(ctx.needs_input_grad)
+            ctx.reverse = grad and reverses(ng.layout, T)
+            # reversed: per step the frame's small part (not per synapse); else the row frames every K steps for the
+            # replay, where they fit the budget (else the backward recomputes them)
+            nf = like.new_empty(B * T * ng.layout["small"]) if ctx.reverse else None
             n_seg = -(-T // segment(T, ng.layout["frame"] * like.element_size()))
             n_cp = B * n_seg * ng.layout["frame"]  # (one segment: the start state is the only checkpoint)
-            keep = any(ctx.needs_input_grad) and n_seg > 1 and n_cp * like.element_size() <= CHECKPOINT_BYTES
+            keep = grad and not ctx.reverse and n_seg > 1 and n_cp * like.element_size() <= CHECKPOINT_BYTES
             cp = ng.take(n_cp, like) if keep else None
-            ng.call(f"{ng.layout['name']}_fwd", T, B, inputs + outs + itot + finals + [cp], kinds, slopes)
+            ng.call(f"{ng.layout['name']}_fwd", T, B, inputs + outs + itot + finals + [cp, nf], kinds, slopes)
             ctx.ng, ctx.kinds, ctx.slopes, ctx.T, ctx.B = ng, kinds, slopes, T, B
-            ctx.cp = cp
-            ctx.save_for_backward(*inputs, *outs, *itot)
+            ctx.cp, ctx.nf, ctx.n_fin = cp, nf, len(finals) if ctx.reverse else 0
+            ctx.save_for_backward(*inputs, *outs, *itot, *(finals if ctx.reverse else []))
             return tuple(outs + finals)
 
         @staticmethod
@@ -690,6 +822,8 @@ def _make_fn() -> Any:
         def backward(ctx, *grads: Any) -> Any:  # type: ignore[override]
             ng: NativeGroup = ctx.ng
             saved = ctx.saved_tensors
+            fins = list(saved[len(saved) - ctx.n_fin:])
+            saved = saved[:len(saved) - ctx.n_fin]
             n_p = len(ng.layout["pops"])
             n_in = len(saved) - 2 * n_p
             parts = _split(ng, saved[:n_in])
@@ -700,8 +834,12 @@ def _make_fn() -> Any:
             g_q = [torch.zeros_like(x) for x in parts["q"]]
             g_r = [torch.zeros_like(x) for x in parts["r"]]
             g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"] + parts["ds"]]
-            ptrs = list(saved) + [ctx.cp] + g_out + g_fin + g_iext + g_wins + g_q + g_r + g_st
-            ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, ptrs, ctx.kinds, ctx.slopes)
+            grads_ = g_out + g_fin + g_iext + g_wins + g_q + g_r + g_st
+            if ctx.reverse:
+                ng.call(f"{ng.layout['name']}_bwdr", ctx.T, ctx.B, list(saved) + [ctx.nf] + fins + grads_, ctx.kinds, ctx.slopes)
+                ctx.nf = None
+            else:
+                ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, list(saved) + [ctx.cp] + grads_, ctx.kinds, ctx.slopes)
             if ctx.cp is not None:
                 ng.give(ctx.cp)
                 ctx.cp = None

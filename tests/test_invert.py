@@ -1,0 +1,118 @@
+"""Rule steps run backwards (snnspec/expr/invert.py): which invert, and that the inverse gives back the state."""
+
+from __future__ import annotations
+
+import math
+import random
+from pathlib import Path
+
+import pytest
+
+from conftest import SPECS
+from snnspec.backends.torch.lower import rule_context
+from snnspec.expr.evaluate import evaluate
+from snnspec.expr.invert import Inverse, invert_step
+from snnspec.ir.build import build_ir
+
+RULE = """snnspec: 1
+name: inv
+include: [lib/neurons]
+rules:
+  r:
+    parameters:
+      g: {{value: 0.8, learnable: true}}
+      lr: {{scope: synapse, init: {{dist: uniform, low: 0.0, high: 0.5}}, learnable: true}}
+    modulators:
+      M: {{index: post}}
+    state:
+      x_pre: {{scope: pre}}
+      x_post: {{scope: post}}
+      E: {{scope: synapse}}
+    update:
+{updates}
+network:
+  inputs:
+    x: {{size: 3}}
+    m: {{size: 2}}
+  populations:
+    a: {{model: lif, size: 3}}
+    b: {{model: lif, size: 2}}
+  projections:
+    - {{from: x, to: a}}
+    - {{name: p, from: a, to: b, rule: r}}
+  routes:
+    - {{from: m, to: p.M}}
+  outputs:
+    y: b
+"""
+
+
+def _parts(path: Path, projection: str) -> dict:
+    ir = build_ir(path)
+    return rule_context(next(e for e in ir.projections() if e.name == projection))["native_parts"]
+
+
+def _inverse(parts: dict) -> Inverse | None:
+    syn = [k for k, sc in enumerate(parts["state_scopes"]) if sc == "synapse"]
+    return invert_step(parts["prog"].forward, parts["inputs"], [parts["inputs"][k] for k in syn],
+                       [parts["finals"][k] for k in syn])
+
+
+def _rule(tmp_path: Path, *updates: str) -> Inverse | None:
+    path = tmp_path / "inv.yaml"
+    path.write_text(RULE.format(updates="\n".join(f"      - {u}" for u in updates)))
+    return _inverse(_parts(path, "p"))
+
+
+def _round_trip(parts: dict, inv: Inverse, seed: int = 0) -> None:
+    """Random scalar inputs through the step, then its inverse: every inverted state comes back."""
+    rnd = random.Random(seed)
+    env = {x: rnd.uniform(-1, 1) for x in parts["inputs"]}
+    env["t"] = 3.0
+    for a in parts["prog"].forward:
+        env[a.target] = evaluate(a.expr, env)
+    back = {x: env[x] for x in inv.inputs}
+    for a in inv.forward:
+        back[a.target] = evaluate(a.expr, back)
+    for start, target in zip(inv.starts, inv.targets):
+        assert back[target] == pytest.approx(env[start], rel=1e-12, abs=1e-12), start
+
+
+def test_the_papers_rule_inverts() -> None:
+    """Dual eligibility traces and the additive three-factor update: both traces by 1/γ, dW exactly."""
+    parts = _parts(SPECS / "sma.yaml", "plastic")
+    inv = _inverse(parts)
+    assert inv is not None
+    assert inv.starts == ["E_plus__0", "E_minus__0", "dW__0"] and not inv.unchanged
+    assert inv.log_gain == pytest.approx(1 / 200)  # γ = exp(-1/200)
+    for seed in range(5):
+        _round_trip(parts, inv, seed)
+
+
+def test_an_update_reading_a_state_before_its_own_update_inverts_in_order(tmp_path: Path) -> None:
+    """W's update first reads E before E's update: E is inverted first, then W from it."""
+    inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post",
+                "W = W + M * E * x_post", "E = 0.95 * E + lr * x_pre * s_post")
+    assert inv is not None and inv.starts == ["E__0", "dW__0"]
+    assert inv.log_gain == pytest.approx(-math.log(0.95))
+    path = tmp_path / "inv.yaml"
+    _round_trip(_parts(path, "p"), inv)
+
+
+@pytest.mark.parametrize("update, why", [
+    ("E = clip(0.9 * E + lr * x_pre, -1, 1)", "clipped"),
+    ("E = E * x_pre + s_post", "a coefficient that varies"),
+    ("E = g * E + s_post", "a learnable coefficient"),
+    ("E = 0 * E + s_post", "no memory"),
+    ("E = tanh(E) + s_post", "a function of the state"),
+])
+def test_updates_that_do_not_invert(tmp_path: Path, update: str, why: str) -> None:
+    assert _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", update,
+                 "W = W + M * E") is None, why
+
+
+def test_a_clipped_weight_does_not_invert_but_a_state_left_alone_does(tmp_path: Path) -> None:
+    assert _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post",
+                 "E = 0.9 * E + x_pre * s_post", "W = clip(W + M * E, -1, 1)") is None
+    inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + M * x_pre * x_post")
+    assert inv is not None and inv.unchanged == ["E__0"] and inv.starts == ["dW__0"] and inv.log_gain == 0
