@@ -25,9 +25,12 @@ factor = st.one_of(st.sampled_from(list(SCOPES)), st.floats(-2, 2, allow_nan=Fal
 
 @settings(max_examples=200, deadline=None)
 @given(factors=st.lists(factor, min_size=2, max_size=5), target=st.sampled_from(list(SCOPES)), sign=st.sampled_from([1.0, -1.0]),
-       seed=st.integers(0, 10_000))
-def test_sum_prod_and_acc_prod_equal_the_plain_reduction(factors, target, sign, seed) -> None:
-    fs = [_tensor(f, seed + i) if isinstance(f, str) else f for i, f in enumerate(factors)]
+       seed=st.integers(0, 10_000), repeat=st.booleans())
+def test_sum_prod_and_acc_prod_equal_the_plain_reduction(factors, target, sign, seed, repeat) -> None:
+    """``repeat``: factors of one scope are one tensor (``lr * lr``: the same object twice)."""
+    made: dict[str, torch.Tensor] = {}
+    fs = [(made.setdefault(f, _tensor(f, seed + i)) if repeat else _tensor(f, seed + i)) if isinstance(f, str) else f
+          for i, f in enumerate(factors)]
     if not any(isinstance(f, torch.Tensor) for f in fs):
         fs.append(_tensor("synapse", seed))
     full = torch.broadcast_shapes(*(f.shape for f in fs if isinstance(f, torch.Tensor)))
@@ -42,3 +45,15 @@ def test_sum_prod_and_acc_prod_equal_the_plain_reduction(factors, target, sign, 
     torch.testing.assert_close(rt.sum_prod(shape, *fs), plain, rtol=1e-12, atol=1e-12)
     acc = _tensor(target, seed + 99)
     torch.testing.assert_close(rt.acc_prod(acc, sign, shape, *fs), acc + sign * plain, rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(factors=st.lists(st.sampled_from(["synapse", "pre", "post", "param", "scalar"]), min_size=1, max_size=4),
+       monomials=st.integers(1, 3), seed=st.integers(0, 10_000))
+def test_add_prods_equals_the_sum_of_products_even_with_a_repeated_factor(factors, monomials, seed) -> None:
+    """A rule's update ``Σ sign · f1 · f2 ...``; each monomial repeats one tensor object (``x * x``)."""
+    made = {f: _tensor(f, seed + i) for i, f in enumerate(factors)}
+    monos = [(1.0 if m % 2 == 0 else -1.0, *[made[f] for f in factors], made[factors[m % len(factors)]], 0.5)
+             for m in range(monomials)]
+    plain = sum(m[0] * functools.reduce(operator.mul, m[1:]) for m in monos)
+    torch.testing.assert_close(rt.add_prods(*monos), plain, rtol=1e-12, atol=1e-12)

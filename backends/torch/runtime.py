@@ -194,8 +194,9 @@ def acc_prod(acc: Tensor, sign: float, shape: torch.Size, *factors: Any) -> Tens
     """``acc + sign * sum_to(f1 * f2 * ..., shape)``; with nothing to sum, one ``torch.addcmul``."""
     num, inner, outer, reduced, _ = _split_factors(shape, factors)
     if not reduced and len(inner) >= 2:
-        big = max(inner, key=lambda t: t.numel())
-        rest = [t for t in inner if t is not big]
+        k_big = max(range(len(inner)), key=lambda k: inner[k].numel())
+        big = inner[k_big]
+        rest = inner[:k_big] + inner[k_big + 1:]  # by position: a factor may repeat
         small = rest[0] if len(rest) == 1 else _product(rest)
         if torch.broadcast_shapes(big.shape, small.shape) == acc.shape:
             return torch.addcmul(acc, big, small, value=sign * num)
@@ -218,8 +219,9 @@ def add_prods(*monomials: tuple[Any, ...]) -> Any:
         if not ts:
             const += num
             continue
-        big = max(ts, key=lambda t: t.numel())
-        rest = [t for t in ts if t is not big]
+        k_big = max(range(len(ts)), key=lambda k: ts[k].numel())
+        big = ts[k_big]
+        rest = ts[:k_big] + ts[k_big + 1:]  # by position: a factor may repeat (lr * lr)
         small: Any = None if not rest else rest[0] if len(rest) == 1 else _product(rest)
         if acc is None:
             acc = big if small is None else big * small
