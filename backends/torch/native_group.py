@@ -12,11 +12,13 @@ other group populations: this step's output, or through a one-step delay state),
 rule step. The C is printed from the same SSA programs and adjoint plans as the other kernels
 (``native.neuron_step_lines`` / ``neuron_adjoint_lines``, ``native.rule_forward_nest`` / ``rule_backward_nest``).
 
-The backward recomputes instead of storing: per row it reruns the window from the start state into T + 1
-frames and walks them backwards with the bars of the row's state in a frame of its own; where T + 1 frames do
-not fit ``REPLAY_BYTES`` it works in segments of K = ⌈√T⌉ steps from checkpoints every K steps (kept by the
-forward, or recomputed), the last segment first. Nothing of synapse size is saved per step; the cost is one
-more forward pass of the group (two with recomputed checkpoints). Weight gradients through currents are formed
+The backward walks each row's window backwards with the bars of the row's state in a frame of its own, and
+saves nothing of synapse size per step. Where every rule's synapse states invert (affine in themselves,
+``snnspec.expr.invert``) it runs the steps in reverse from the final frame (``<name>_bwdr``): each step's synapse
+states from the next step's, the rest of the frame from small frames the forward saved. Otherwise it
+recomputes: it reruns the window from the start state into T + 1 frames, or, where they do not fit
+``REPLAY_BYTES``, in segments of K = ⌈√T⌉ steps from checkpoints every K steps (kept by the forward, or
+recomputed), the last segment first: one more forward pass of the group (two with recomputed checkpoints). Weight gradients through currents are formed
 outside the C: the time-batched matmul's by autograd, the in-group projections' from the saved output windows
 and the kernel's ``∂L/∂Iext``.
 """
@@ -624,7 +626,9 @@ class _Printer:
 
     def _kernel_reversed(self) -> list[str]:
         """The backward without replay: per row from the final frame, each step's synapse states before it from
-        those after it (``step_inv``), the rest of the frame from the small frames the forward saved (``nf``)."""
+        those after it (``step_inv``), the rest of the frame from the small frames the forward saved (``nf``).
+        (The inverse inside the adjoint's loops, one pass over the synapses instead of two, was slower: 40.5
+        against 34 ms for SMA at B 256, T 30.)"""
         S = self.frame
         sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
         L = [f"void {self.name}_bwdr_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_bwdr())]
