@@ -117,15 +117,17 @@ def small_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDe
 
 def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int],
                  dense: list[GroupDense] | None = None) -> str | None:
-    """C of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>``, or None where a printer does not know something.
+    """C of ``<name>_fwd_<f32|f64>``, ``<name>_bwd_<f32|f64>`` and, where the rules invert, ``<name>_bwdr_<f32|f64>``;
+    None where a printer does not know something.
 
     Pointer order (``layout`` documents it for the caller): tw; per population Iext; per window its tensor; per
     population its parameters; per rule W0 and its parameters; the start states (populations', then rules');
     forward outputs: per population OUT, the total current ITOT, the final states, then ``cp`` (the checkpoints
-    for the backward, ``[B, ⌈T/K⌉, frame]``, or null). The backward takes the same inputs, OUT, ITOT and ``cp``
-    (null: recompute them), then the incoming bars (per population g_OUT, then per final state; null for zero),
-    then the gradients: per population Iext, per window, per population its parameters, per rule W0 and its
-    parameters, per start state."""
+    for the replaying backward, ``[B, ⌈T/K⌉, frame]``, or null) and ``nf`` (the frame's small part before each
+    step for the reversed one, ``[B, T, small]``, or null). The backward takes the same inputs, OUT, ITOT and
+    ``cp`` (null: recompute them) — the reversed one ``nf`` and the final states instead — then the incoming bars
+    (per population g_OUT, then per final state; null for zero), then the gradients: per population Iext, per
+    window, per population its parameters, per rule W0 and its parameters, per start state."""
     try:
         return _Printer(name, pops, rules, widths, dense or []).source()
     except KeyError:
