@@ -808,6 +808,7 @@ def _make_fn() -> Any:
             finals = [torch.empty_like(s) for s in parts["ps"] + parts["rs"] + parts["ds"]]
             inputs = ([tw] + parts["iext"] + parts["wins"] + parts["q"] + parts["r"] + parts["dw"] + parts["ps"] + parts["rs"]
                       + parts["ds"])
+            ctx.set_materialize_grads(False)  # an output the loss does not reach: None (a null bar), not zeros
             grad = any(ctx.needs_input_grad)
             ctx.reverse = grad and reverses(ng.layout, T)
             # reversed: per step the frame's small part (not per synapse); else the row frames every K steps for the
