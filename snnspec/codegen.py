@@ -336,6 +336,9 @@ def _fold_additive_weight(forward: list[Assign]) -> None:
     readers = [a for a in forward if a is not w1 and "W__0" in {x.name for x in a.expr.symbols()}]
     if readers or "W__0" in {x.name for x in e.right.symbols()}:
         return
+    # W__1 read by anything but the last line (dW__1 = W__1 - W0; E = E - W after W's update): keep it
+    if any("W__1" in {x.name for x in a.expr.symbols()} for a in forward[:-1] if a is not w1):
+        return
     forward.remove(w0)
     last = forward[-1]
     forward.remove(w1)

@@ -338,7 +338,9 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
     model = snnspec.load(path, dtype=torch.float64, seed=seed, surrogate="smooth" if smooth else None)
     if not _native_used(model):
         pytest.skip("no C compiler: the native kernels are not built")
-    reverse = _group_kernel(model).layout["reversible"] and segments == "reversed"
+    affine = "clip(W" not in spec and "clip(g * E" not in spec  # the rule's synapse updates drawn affine
+    assert _group_kernel(model).layout["reversible"] == affine, spec  # (their inverses do not read each other)
+    reverse = affine and segments == "reversed"
     # set every time (hypothesis runs all examples inside one monkeypatch): "reversed" where the rules invert
     # (else replayed in one segment), "one" replayed in one segment, else in segments of ⌈√T⌉ steps, their
     # checkpoints kept by the forward or recomputed

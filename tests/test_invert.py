@@ -116,3 +116,45 @@ def test_a_clipped_weight_does_not_invert_but_a_state_left_alone_does(tmp_path: 
                  "E = 0.9 * E + x_pre * s_post", "W = clip(W + M * E, -1, 1)") is None
     inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + M * x_pre * x_post")
     assert inv is not None and inv.unchanged == ["E__0"] and inv.starts == ["dW__0"] and inv.log_gain == 0
+
+
+def test_a_state_left_alone_and_read_by_another_update_is_an_input_of_the_inverse(tmp_path: Path) -> None:
+    """E never written, W's update reads it: W inverts with E as it is (found by review: the inverse read a name
+    it was never given, and the whole group kernel was lost)."""
+    inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + M * E * x_pre")
+    assert inv is not None and inv.unchanged == ["E__0"] and "E__0" in inv.inputs
+    _round_trip(_parts(tmp_path / "inv.yaml", "p"), inv)
+
+
+def test_states_whose_inverses_read_each_other_are_refused(tmp_path: Path) -> None:
+    """W's update reads E before E's update and E's reads W after it: each |a| is 1, but the coupled backward map
+    grows like 2.6^T (found by review), so no inverse; W reading E one way only is fine."""
+    assert _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post",
+                 "W = W + 5 * E", "E = E - W") is None
+    assert _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post",
+                 "W = W + 5 * E", "E = E - x_pre") is not None
+
+
+def test_a_rule_reading_the_weight_after_its_update_loads_and_runs_as_eager(tmp_path: Path, monkeypatch) -> None:
+    """``W = W + ...`` then ``E = ... W``: the additive-weight fold (codegen._fold_additive_weight) once dropped
+    ``W__1`` while E still read it, and the spec did not load. Now the C group kernel equals the eager loop."""
+    import torch
+
+    import snnspec
+
+    path = tmp_path / "inv.yaml"
+    path.write_text(RULE.format(updates="\n".join(f"      - {u}" for u in [
+        "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + 0.1 * M * E", "E = 0.9 * E - 0.1 * W * s_post"])))
+    model = snnspec.load(path, dtype=torch.float64)
+    g = torch.Generator().manual_seed(2)
+    x = {"x": torch.rand(6, 3, 3, generator=g, dtype=torch.float64) * 2, "m": torch.randn(6, 3, 2, generator=g, dtype=torch.float64)}
+    res = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model.zero_grad()
+        out, st = model.run(x, model.init_state(3))
+        (out["y"].sum() + model.trace_penalty(st)).backward()
+        res.append((out["y"].detach(), {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}))
+    torch.testing.assert_close(res[0][0], res[1][0], rtol=1e-12, atol=1e-12)
+    for k in res[1][1]:
+        torch.testing.assert_close(res[0][1][k], res[1][1][k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")

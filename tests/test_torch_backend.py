@@ -403,13 +403,45 @@ def test_reversed_backward_is_accurate_in_float32_over_long_windows(monkeypatch:
         ((out["action"] * w.to(dtype)).sum() + model.trace_penalty(st)).backward()
         return {n: p.grad.double() for n, p in model.named_parameters() if p.grad is not None}
 
+    calls: list[str] = []
+    original = native_group.NativeGroup.call
+    monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
     ref = grads(torch.float64, "0", 2.0)
     rev, rep = grads(torch.float32, "1", 2.0), grads(torch.float32, "1", -1.0)
+    assert calls == ["group_fwd", "group_bwdr", "group_fwd", "group_bwd"], calls
     for k in ref:
         scale = ref[k].abs().max().item() + 1e-30
         err_rev = (rev[k] - ref[k]).abs().max().item() / scale
         err_rep = (rep[k] - ref[k]).abs().max().item() / scale
         assert err_rev < max(1e-4, 3 * err_rep), (k, err_rev, err_rep)
+
+
+def test_reversed_backward_twice_with_retain_graph(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two losses on one forward (actor and critic), each its own backward with retain_graph: the reversed
+    kernel runs twice and the gradients equal the eager loop's (its saved small frames once went after the
+    first backward, and the second read a null pointer)."""
+    from snnspec.backends.torch import native_group
+
+    model = snnspec.load(SPECS / "sma.yaml", dtype=torch.float64)
+    if _group_kernel(model).lib() is None:
+        pytest.skip("no C compiler: the native kernels are not built")
+    calls: list[str] = []
+    original = native_group.NativeGroup.call
+    monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
+    g = torch.Generator().manual_seed(4)
+    x = {"obs": torch.randn(6, 2, 48, generator=g, dtype=torch.float64) * 2,
+         "privileged": torch.randn(6, 2, 4, generator=g, dtype=torch.float64)}
+    grads = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model.zero_grad()
+        out, st = model.run(x, model.init_state(2), outputs=("action", "value"))
+        out["action"].pow(2).sum().backward(retain_graph=True)
+        (out["action"].sum() + model.trace_penalty(st)).backward()
+        grads.append({n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None})
+    assert calls == ["group_fwd", "group_bwdr", "group_bwdr"], calls
+    for k in grads[1]:
+        torch.testing.assert_close(grads[0][k], grads[1][k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
 
 
 def _group_kernel(model):

@@ -1013,7 +1013,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                         for r in grules],
               "dense": [{"target": d.target, "source": d.source, "delay": d.delay} for d in dense],
               # the backward runs the steps in reverse (no replay) where every rule's synapse states invert
-              "reversible": ng.reversible(grules),
+              "reversible": ng.has_reversed(source, "group"),
               "log_gain": max([0.0] + [r.inverse.log_gain for r in grules if r.inverse is not None]),
               "small": ng.small_size(gpops, grules, dense)}
     lst = lambda xs: "[" + ", ".join(xs) + "]"  # noqa: E731

@@ -110,6 +110,11 @@ def reversible(rules: list[GroupRule]) -> bool:
     return bool(rules) and all(r.inverse is not None for r in rules)
 
 
+def has_reversed(source: str, name: str) -> bool:
+    """Whether ``group_source``'s text has the reversed backward (its rules invert and their inverses print)."""
+    return f"void {name}_bwdr_f32(" in source
+
+
 def small_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDense] | None = None) -> int:
     """Elements of the frame that are not per synapse (what a reversible group's forward saves per step)."""
     return frame_size(pops, rules, dense) - sum(r.P * r.Q for r in rules for sc in r.state_scopes if sc == "synapse")
@@ -366,6 +371,8 @@ class _Printer:
         def load(k: int, x: str, sc: Any) -> str:
             if x in final_of and x not in rule.inputs:  # an inverted state after the step
                 return frame("after", final_of[x])
+            if x in inv.unchanged:  # a synapse state the step leaves alone: as after it
+                return frame("after", start_of[x])
             if x in start_of:  # a start that is not per synapse: the saved small frame
                 return frame("before", start_of[x])
             if x == "s_post":
@@ -480,11 +487,16 @@ class _Printer:
             bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{w}[(k * c->B + b) * {self.widths[w]} + i] += t->SPB{r}[i];")
         bwd_step.append("}")
         inv_step = []
+        if self.reversible:  # (a rule's inverse the printer cannot print: no reversed backward, the rest stands)
+            try:
+                inv_rules = [ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)]
+            except KeyError:
+                self.reversible = False
         if self.reversible:
             inv_step = ["static inline __attribute__((always_inline)) void step_inv_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
                         "                         const REAL_T *restrict after, REAL_T *restrict before) {",
                         "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow;"]
-            inv_step += ["    " + ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)] + ["}"]
+            inv_step += ["    " + ln for ln in inv_rules] + ["}"]
 
         text = "#include <math.h>\n#include <stdint.h>\n#include <stdlib.h>\n#include <string.h>\n#include <tgmath.h>\n"
         for real, sfx in (("float", "f32"), ("double", "f64")):
@@ -843,8 +855,8 @@ def _make_fn() -> Any:
             g_st = [torch.empty_like(x) for x in parts["ps"] + parts["rs"] + parts["ds"]]
             grads_ = g_out + g_fin + g_iext + g_wins + g_q + g_r + g_st
             if ctx.reverse:
+                # (nf stays with the graph: a second backward, retain_graph=True, reads it again)
                 ng.call(f"{ng.layout['name']}_bwdr", ctx.T, ctx.B, list(saved) + [ctx.nf] + fins + grads_, ctx.kinds, ctx.slopes)
-                ctx.nf = None
             else:
                 ng.call(f"{ng.layout['name']}_bwd", ctx.T, ctx.B, list(saved) + [ctx.cp] + grads_, ctx.kinds, ctx.slopes)
             if ctx.cp is not None:

@@ -57,32 +57,33 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
     deps: dict[str, set[str]] = {x: ({x} if x in unknown else set()) for x in inputs}
     for a in forward:
         deps[a.target] = set().union(*(deps.get(s.name, set()) for s in a.expr.symbols()))
-    final_of = dict(zip(finals, starts))
-    known = set()  # inverted starts, usable in the b of the others
+    unchanged = [x for x in starts if finals[starts.index(x)] == x]  # never written: before = after, an input
+    final_of = {f: x for f, x in zip(finals, starts) if f != x}
+    known = set(unchanged)  # states whose value before the step is known: these, then each one inverted
     rec: dict[str, tuple[float, Node]] = {}
-    pending = list(starts)
+    pending = [x for x in starts if x not in known]
     while pending:
         progress = False
         for x in list(pending):
-            f = finals[starts.index(x)]
-            if f == x:  # never written: before = after
-                rec[x] = (1.0, ZERO)
-            else:
-                try:
-                    a, b = _affine(Sym(0, f), x, expr, deps, final_of, known, top=True)
-                except _NotAffine:
-                    continue
-                if a == 0 or not math.isfinite(a):
-                    return None
-                rec[x] = (a, b)
+            try:
+                a, b = _affine(Sym(0, finals[starts.index(x)]), x, expr, deps, final_of, known, top=True)
+            except _NotAffine:
+                continue
+            if a == 0 or not math.isfinite(a):
+                return None
+            rec[x] = (a, b)
             known.add(x)
             pending.remove(x)
             progress = True
         if not progress:
             return None
+    # the states' inverses read each other (b: another state after the step, or before it once inverted); a cycle
+    # couples them, and then the error growth is the coupled map's, not bounded by each |a|: refused
+    reads = {x: {final_of.get(s.name, s.name) for s in b.symbols()} & set(rec) - {x} for x, (_, b) in rec.items()}
+    if _cyclic(reads):
+        return None
     # the program: the assignments the b's read (none depends on a start), then the inverses in the order found
-    unchanged = [x for x in starts if finals[starts.index(x)] == x]
-    order = [x for x in rec if x not in unchanged]
+    order = list(rec)
     targets = {x: f"{x}__inv" for x in order}
     needed: set[str] = set()
     for x in order:
@@ -90,7 +91,7 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
     prog = []
     for a in reversed(forward):
         if a.target in needed and a.target not in final_of:
-            if deps[a.target]:  # reads a start even if an inverted one: not supported (b may name them directly)
+            if deps[a.target] - set(unchanged):  # reads an inverted start: not supported (b may name them directly)
                 return None
             prog.append(a)
             needed |= {s.name for s in a.expr.symbols()}
@@ -101,10 +102,28 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
         diff_ = sub(Sym(0, f), b)  # times 1/a: a multiply in the loop, not a division
         value = simplify(diff_ if a == 1 else mul(diff_, Num(0, 1.0 / a)))
         prog.append(Assign(targets[x], rename(value, dict(targets))))  # an inverted start in b: its new value
-    outer = [x for x in inputs if x not in unknown] + [finals[starts.index(x)] for x in order]
+    outer = [x for x in inputs if x not in unknown] + unchanged + [finals[starts.index(x)] for x in order]
     gain = max([0.0] + [max(0.0, -math.log(abs(rec[x][0]))) for x in order])
     return Inverse(order, [finals[starts.index(x)] for x in order], [targets[x] for x in order], outer, prog,
                    unchanged, gain)
+
+
+def _cyclic(reads: dict[str, set[str]]) -> bool:
+    """Whether the graph x -> reads[x] has a cycle."""
+    done: set[str] = set()
+
+    def visit(x: str, path: set[str]) -> bool:
+        if x in path:
+            return True
+        if x in done:
+            return False
+        path.add(x)
+        found = any(visit(y, path) for y in reads.get(x, ()))
+        path.discard(x)
+        done.add(x)
+        return found
+
+    return any(visit(x, set()) for x in reads)
 
 
 def _affine(n: Node, x: str, expr: dict[str, Node], deps: dict[str, set[str]], final_of: dict[str, str],
