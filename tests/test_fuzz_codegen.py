@@ -145,16 +145,16 @@ def rule_specs(draw, index: str = "post") -> str:
     u_pre = draw(st.sampled_from([f"clip(g * x_pre + s_pre + 0.1 * {e_pre}, -3, 3)", "g * x_pre + s_pre"]))
     # the synapse updates clipped (the group's backward replays the window), or affine in E and W with constant
     # coefficients (it runs the steps in reverse, snnspec/expr/invert.py), W's update after E's or before it
-    # (then it reads E before the step: inverted in that order)
-    form = draw(st.sampled_from(["clipped", "affine", "affine_w_first"]))
+    # (then it reads E before the step: inverted in that order; clipped, E may read W after its update)
+    form = draw(st.sampled_from(["clipped", "clipped_w_first", "affine", "affine_w_first"]))
     u_e = f"clip(g * E + lr * {e_syn}, -3, 3)"
     u_w = f"clip(W + 0.05 * M * E + 0.01 * {e_w} + 0.02 * q, -2, 2)"
-    if form != "clipped":
+    if form.startswith("affine"):
         free = [x for x in syn if x not in ("E", "W")]
         u_e = f"0.9 * E + lr * {draw(rule_expressions(free, 2))}"
         u_w = f"W + 0.05 * M * E + 0.01 * {draw(rule_expressions(free + ['E'] * (form == 'affine'), 2))} + 0.02 * q"
     updates = [f"E = {u_e}", f"W = {u_w}"]
-    if form == "affine_w_first":
+    if form.endswith("w_first"):  # (clipped: E's update may read W after W's update)
         updates.reverse()
     return f"""snnspec: 1
 name: rule_fuzz
