@@ -18,10 +18,13 @@ each per round, for --runs rounds (a shared machine's drifting speed then hits a
             measured for one window at --big-batch in a separate process
   plastic_floor  the floor plus the plastic network's encoder mu (its own module) over all T*B rows: the
             matmuls the plastic network does before any plasticity
+  plastic_const  specs/sma_plastic.yaml: the same plastic projection and rule, its modulators learned
+            constants instead of mu(e) (no encoder): the cost of the plasticity alone
 
 Ends with one JSON line. Ratios: vs_snntorch = snntorch_ms / snnspec_ms (> 1: snnspec faster), vs_norse
 likewise, vs_floor = snnspec_ms / floor_ms, plastic_vs_nonplastic = plastic_ms / snnspec_ms, and for context
-plastic_vs_plastic_floor = plastic_ms / plastic_floor_ms, plastic_floor_vs_nonplastic.
+plastic_vs_plastic_floor = plastic_ms / plastic_floor_ms, plastic_floor_vs_nonplastic,
+plastic_const_vs_nonplastic = plastic_const_ms / snnspec_ms.
 Goals (issue 3): vs_snntorch >= 2, vs_norse > 1, vs_floor <= 1.25, plastic_vs_nonplastic <= 2,
 plastic_peak_mb <= 4096 at batch 2048. A contender that cannot run is reported as null with the reason.
 """
@@ -54,6 +57,7 @@ except ImportError:  # snnspec not installed: its contenders are reported unavai
 ROOT = Path(__file__).resolve().parents[1]
 NONPLASTIC_SPEC = ROOT / "specs" / "sma_nonplastic.yaml"
 PLASTIC_SPEC = ROOT / "specs" / "sma.yaml"
+PLASTIC_CONST_SPEC = ROOT / "specs" / "sma_plastic.yaml"  # the plastic projection, constant modulators, no mu
 
 SIZES = (48, 512, 128, 64, 12)  # obs -> h1 -> h2 -> h3 -> joints
 ALPHA = math.exp(-1 / 10)  # membrane decay per step
@@ -296,14 +300,18 @@ def bench_snnspec(args, x, target, weights) -> Result:
     return res
 
 
-def bench_plastic(args, x, target, weights) -> Result:
-    res = Result("plastic", note=f"{PLASTIC_SPEC.relative_to(ROOT)}, backend torch")
-    model = load_snnspec(PLASTIC_SPEC, args.device)
+def bench_plastic(args, x, target, weights, name: str = "plastic", spec: Path = PLASTIC_SPEC) -> Result:
+    res = Result(name, note=f"{spec.relative_to(ROOT)}, backend torch")
+    model = load_snnspec(spec, args.device)
     res.copied = copy_weights_into(model, weights)
     res.note += "" if res.copied else " (its own weights: projections not found by shape)"
-    forward = snnspec_forward(model, spec_inputs(model, PLASTIC_SPEC, x, args.seed), args.batch)
+    forward = snnspec_forward(model, spec_inputs(model, spec, x, args.seed), args.batch)
     res.iteration = fwd_bwd(model, forward, target, args.warmup)
     return res
+
+
+def bench_plastic_const(args, x, target, weights) -> Result:
+    return bench_plastic(args, x, target, weights, "plastic_const", PLASTIC_CONST_SPEC)
 
 
 def resident_bytes(reset_peak: bool = False) -> tuple[int, int]:
@@ -545,6 +553,7 @@ def main() -> None:
     results["floor"] = attempt("floor", bench_floor, args, x, target, weights)
     results["plastic"] = attempt("plastic", bench_plastic, args, x, target, weights)
     results["plastic_floor"] = attempt("plastic_floor", bench_plastic_floor, args, x, target, weights)
+    results["plastic_const"] = attempt("plastic_const", bench_plastic_const, args, x, target, weights)
     busy0, wall0 = cpu_busy_s(), time.perf_counter()
     time_round_robin([r for r in results.values() if r.iteration is not None], args)
     # CPU that other processes used during the timed rounds, in cores on average: it inflates every time.
@@ -570,6 +579,8 @@ def main() -> None:
         "plastic_floor_ms": ms["plastic_floor"],
         "plastic_vs_plastic_floor": ratio(ms["plastic"], ms["plastic_floor"]),
         "plastic_floor_vs_nonplastic": ratio(ms["plastic_floor"], ms["snnspec"]),
+        "plastic_const_ms": ms["plastic_const"],
+        "plastic_const_vs_nonplastic": ratio(ms["plastic_const"], ms["snnspec"]),
         "device": args.device,
         "batch": args.batch,
         "steps": args.steps,
@@ -608,6 +619,9 @@ def main() -> None:
         print(f"  (the plastic network's matmuls alone, the floor plus its encoder mu, take {ms['plastic_floor']:.1f} ms = "
               f"{summary['plastic_floor_vs_nonplastic']:.2f} x the non-plastic network; plastic = "
               f"{summary['plastic_vs_plastic_floor']:.2f} x that floor)")
+    if summary["plastic_const_vs_nonplastic"] is not None:
+        print(f"  (the same plastic projection with constant modulators, no encoder: {ms['plastic_const']:.1f} ms = "
+              f"{summary['plastic_const_vs_nonplastic']:.2f} x the non-plastic network)")
     print(f"{'plastic_peak_mb':22s} {('-' if summary['plastic_peak_mb'] is None else summary['plastic_peak_mb']):>8}   "
           f"goal <= 4096 at batch 2048")
 
