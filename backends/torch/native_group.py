@@ -592,12 +592,8 @@ class _Printer:
         """The forward (rows in parallel, two frames used in turn; with ``cp`` it keeps each row's frame every K
         steps) and the backward (checkpoints from ``cp`` or recomputed, then segment by segment backwards)."""
         S = self.frame
-        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
-        fwd = [f"void {self.name}_fwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_fwd())]
-        fwd += [f"    const int64_t NS = (T + K - 1) / K, NF = {self.small_size}; (void)NF;", "    #pragma omp parallel num_threads(nt)", "    {"]
-        fwd += ["        " + ln for ln in self._tls_alloc()]
-        fwd += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
+        fwd = self._opening("fwd", self._fields_fwd(), f"const int64_t NS = (T + K - 1) / K, NF = {self.small_size}; (void)NF;")
+        fwd += ["        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
                 "            REAL_T *cur = fa, *nxt = fb;"]
         fwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
         fwd += ["            for (int64_t k = 0; k < T; k++) {",
@@ -609,11 +605,8 @@ class _Printer:
         fwd += ["            " + ln for ln in self._store_frame("cur", "f", "fr")]
         fwd += ["        }", "        free(fa); free(fb);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
 
-        bwd = [f"void {self.name}_bwd_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_bwd())]
-        bwd += ["    const int64_t NS = (T + K - 1) / K;", "    #pragma omp parallel num_threads(nt)", "    {"]
-        bwd += ["        " + ln for ln in self._tls_alloc()]
-        bwd += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-                f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+        bwd = self._opening("bwd", self._fields_bwd(), "const int64_t NS = (T + K - 1) / K;")
+        bwd += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
                 f"        REAL_T *CPt = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
                 f"        REAL_T *SN = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (K + 1));",
                 "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
@@ -644,12 +637,8 @@ class _Printer:
         (The inverse inside the adjoint's loops, one pass over the synapses instead of two, was slower: 40.5
         against 34 ms for SMA at B 256, T 30.)"""
         S = self.frame
-        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
-        L = [f"void {self.name}_bwdr_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(self._fields_bwdr())]
-        L += [f"    (void)K; const int64_t NF = {self.small_size};", "    #pragma omp parallel num_threads(nt)", "    {"]
-        L += ["        " + ln for ln in self._tls_alloc()]
-        L += [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {S}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-              f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+        L = self._opening("bwdr", self._fields_bwdr(), f"(void)K; const int64_t NF = {self.small_size};")
+        L += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
               "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
               "            REAL_T *after = fa, *before = fb;"]
         L += ["            " + ln for ln in self._load_frame("after", "f", "fr", False)]
@@ -663,6 +652,15 @@ class _Printer:
         L += ["        }", "        free(fa); free(fb); free(bar);"]
         L += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
         return L
+
+    def _opening(self, fname: str, fields: list[str], consts: str) -> list[str]:
+        """A kernel's head: signature, context from the pointers, the parallel region with each thread's scratch
+        arrays and two frames ``fa``, ``fb``."""
+        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
+        L = [f"void {self.name}_{fname}_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(fields)]
+        L += [f"    {consts}", "    #pragma omp parallel num_threads(nt)", "    {"]
+        L += ["        " + ln for ln in self._tls_alloc()]
+        return L + [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame});"]
 
     def _small(self, buf: str, frame: str, save: bool) -> list[str]:
         """Copy the frame's entries that are not per synapse into (``save``) or out of the small frame ``buf``."""
