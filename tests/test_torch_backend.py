@@ -130,6 +130,43 @@ def test_generated_step_equals_paper_reference(tmp_path: Path) -> None:
     assert st["plastic__dW"].abs().max() > 0, "the weights must have moved"
 
 
+def test_delayed_plastic_projection_equals_a_hand_reference() -> None:
+    """A plastic recurrent projection with delay 1 (tests/specs/recurrent_plastic.yaml): its current is the
+    previous step's spikes through W0 + dW, and the rule sees those delayed spikes as s_pre. (The current once
+    read W0 alone — plasticity had no effect on a delayed projection — and the rule the undelayed spikes.)
+    Also the fixed backend's float reference, an independent lowering, agrees."""
+    model = snnspec.load(HERE / "specs" / "recurrent_plastic.yaml", dtype=torch.float64)
+    P = {k: v.detach() for k, v in model.tensors().items()}
+    g = torch.Generator().manual_seed(6)
+    T, B = 40, 3
+    X = {"x": torch.rand(T, B, 3, generator=g, dtype=torch.float64) * 1.5, "m": torch.randn(T, B, 10, generator=g, dtype=torch.float64)}
+    with torch.no_grad():
+        out, st = model.run(X, model.init_state(B), outputs=("y", "a"))
+    alpha, gamma, alpha_x = math.exp(-1 / 10), math.exp(-1 / 200), math.exp(-1 / 10)
+    v, prev = torch.zeros(B, 5, dtype=torch.float64), torch.zeros(B, 5, dtype=torch.float64)
+    xp, xq = torch.zeros(B, 5, dtype=torch.float64), torch.zeros(B, 5, dtype=torch.float64)
+    Ep, Em, dW = (torch.zeros(B, 5, 5, dtype=torch.float64) for _ in range(3))
+    for k in range(T):
+        t = k + 1
+        v = alpha * v + X["x"][k] @ P["x_a__W"] + torch.einsum("bi,bij->bj", prev, P["rec__W"] + dW)
+        s = (v >= 1.0).to(v.dtype)
+        v = v - s
+        torch.testing.assert_close(out["a"][k], s)
+        xp, xq = alpha_x * xp + prev, alpha_x * xq + s  # s_pre: the delayed spikes
+        Ep = gamma * Ep + P["rec__lr"] * xp[:, :, None] * s[:, None, :]
+        Em = gamma * Em - P["rec__lr"] * xq[:, None, :] * prev[:, :, None]
+        m_plus, m_minus = X["m"][k][:, :5], X["m"][k][:, 5:]
+        dW = dW + 0.5 * (math.exp(1.0 / t) - 1.0) * (m_plus[:, :, None] * Ep + m_minus[:, None, :] * Em)
+        prev = s
+    torch.testing.assert_close(st["rec__dW"], dW, rtol=1e-9, atol=1e-12)
+    assert out["a"].mean() > 0.05 and dW.abs().max() > 0.05, "the check needs spikes and weights that move"
+    fl = snnspec.load(HERE / "specs" / "recurrent_plastic.yaml", backend="fixed", mode="float")
+    fl.load_torch(model)
+    of, sf = fl.run({k: v.numpy() for k, v in X.items()}, fl.init_state(B))
+    assert abs(of["y"] - out["y"].numpy()).max() < 1e-12
+    assert abs(sf["rec__dW"].reshape(B, 5, 5) - dW.numpy()).max() < 1e-12
+
+
 def test_step_repeated_equals_run() -> None:
     torch.manual_seed(2)
     model = snnspec.load(SPECS / "sma.yaml")

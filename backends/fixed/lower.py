@@ -896,7 +896,8 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
             e = next(x for x in projs if x.name == op["projection"])
             assert e.rule is not None
             body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
-            kw = [f"s_pre={quantised(e.source)}[:, :, None]", f"s_post=y_{e.target}[:, None, :]"]
+            pre = f'st["{e.name}__delay"]' if e.delay else quantised(e.source)  # delayed: what reached the synapse
+            kw = [f"s_pre={pre}[:, :, None]", f"s_post=y_{e.target}[:, None, :]"]
             for m, index in e.rule.modulators.items():
                 r = routes[f"{e.name}.{m}"]
                 src = local(r.source)

@@ -749,11 +749,11 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
                 continue
             W = f'P["{e.name}__W"]'
             b = f' + P["{e.name}__b"]' if e.bias else ""
-            if e.delay:
-                terms.append(f"{e.name}__delay @ {W}{b}")
-            elif e.plastic:
-                src = local_of(e.source)
+            if e.plastic:  # W0 and the per-sample dW; delayed: the source's output of the step before
+                src = f"{e.name}__delay" if e.delay else local_of(e.source)
                 terms.append(f"{src} @ {W} + torch.bmm({src}.unsqueeze(1), {e.name}__dW).squeeze(1){b}")
+            elif e.delay:
+                terms.append(f"{e.name}__delay @ {W}{b}")
             else:
                 src = window_of(e.source) if batched else local_of(e.source)
                 terms.append(f"{src} @ {W}{b}")
@@ -837,7 +837,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
                 assert e.rule is not None
                 body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
                 args = [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
-                src = local_of(e.source)
+                src = f"{e.name}__delay" if e.delay else local_of(e.source)  # what reached the synapse this step
                 kw = [f'W0=P["{e.name}__W"]', f"s_pre={src}.unsqueeze(-1)", f"s_post=y_{e.target}.unsqueeze(-2)", "t=t.view(-1, 1, 1)"]
                 for m, index in e.rule.modulators.items():
                     r = routes[f"{e.name}.{m}"]
