@@ -8,8 +8,12 @@ kernel zeroes and maps them one 4 KiB page at a time. Measured here (2 cores, SM
 ≈ 15,000 page faults per forward+backward, and 20-30 % of its time.
 
 :func:`keep_freed_memory` raises both thresholds (mmap to its ceiling, 32 MiB; trim to 1 GiB), process-wide,
-through ``mallopt``. The cost is that up to that much freed memory stays resident. ``snnspec.load`` calls it for
-models on the CPU unless ``SNNSPEC_KEEP_FREED_MEMORY=0``; it does nothing off glibc.
+through ``mallopt``, and turns the per-block ``mmap`` off (``M_MMAP_MAX`` 0): 32 MiB is glibc's ceiling for the
+threshold, and a block above it (one synapse state of SMA at batch 1024: 1024 × 128 × 64 floats, 32 MiB) was
+mapped afresh every step — 12,600 page faults and half the time of a B 1024 closed-loop ``step`` (36 against 19
+ms). Every block then comes from the heap and is reused once freed. The cost is that up to the trim threshold
+of freed memory stays resident. ``snnspec.load`` calls it for models on the CPU unless
+``SNNSPEC_KEEP_FREED_MEMORY=0``; it does nothing off glibc.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import os
 
 M_TRIM_THRESHOLD = -1
 M_MMAP_THRESHOLD = -3
+M_MMAP_MAX = -4
 MMAP_THRESHOLD_MAX = 32 << 20  # glibc refuses larger values on 64-bit (HEAP_MAX_SIZE / 2)
 TRIM_THRESHOLD = 1 << 30
 
@@ -45,7 +50,8 @@ def keep_freed_memory(trim_threshold: int = TRIM_THRESHOLD, mmap_threshold: int 
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
     ok_mmap = mallopt(M_MMAP_THRESHOLD, int(mmap_threshold)) == 1
     ok_trim = mallopt(M_TRIM_THRESHOLD, min(int(trim_threshold), 2**31 - 1)) == 1
-    _applied = ok_mmap and ok_trim
+    ok_max = mallopt(M_MMAP_MAX, 0) == 1  # blocks above the threshold from the heap too (see above)
+    _applied = ok_mmap and ok_trim and ok_max
     return _applied
 
 
@@ -54,5 +60,6 @@ def state() -> str:
     if _applied is None:
         return "glibc malloc defaults"
     if _applied:
-        return f"glibc malloc: mmap threshold {MMAP_THRESHOLD_MAX >> 20} MiB, trim threshold {TRIM_THRESHOLD >> 20} MiB"
+        return (f"glibc malloc: mmap threshold {MMAP_THRESHOLD_MAX >> 20} MiB, trim threshold {TRIM_THRESHOLD >> 20} MiB, "
+                "no per-block mmap")
     return "glibc malloc defaults (mallopt unavailable or refused)"

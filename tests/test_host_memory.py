@@ -66,3 +66,30 @@ print(default, ok, faults())
     assert ok == "True"
     assert int(default) > 10 * 1024, default  # at least 4 MiB of fresh pages per repeat
     assert int(raised) < 1000, raised
+
+
+@pytest.mark.skipif(not glibc, reason="mallopt is glibc's")
+def test_blocks_above_the_mmap_ceiling_are_reused_too() -> None:
+    """40 MiB tensors, above glibc's 32 MiB ceiling for the mmap threshold: mapped afresh on every allocation
+    by default (a closed-loop step at batch 1024 paid 12,600 faults a step), reused from the heap once raised
+    (as ``snnspec.load`` does, before the model's tensors exist)."""
+    code = """
+import resource, sys, torch
+from snnspec import host_memory as h
+ok = h.keep_freed_memory() if sys.argv[1] == "raised" else True
+def faults(n=10):
+    r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(n):
+        bufs = [torch.ones(10 << 20) for _ in range(2)]  # 2 x 40 MiB, every page written
+        del bufs
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+faults(20)  # (the heap settles in a few rounds)
+print(ok, faults())
+"""
+    counts = {}
+    for mode in ("default", "raised"):
+        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, check=True)
+        ok, counts[mode] = out.stdout.split()
+        assert ok == "True"
+    assert int(counts["default"]) > 10 * 10 * 1024, counts  # 2 x 40 MiB of fresh pages per repeat
+    assert int(counts["raised"]) < 1000, counts
