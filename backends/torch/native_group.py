@@ -159,6 +159,7 @@ class _Printer:
                 self.off[("d", d, 0)] = n
                 n += pops[dn.source].N
         self.frame = n
+        self.eidx = {key: e for e, key in enumerate(self.off)}  # entry number (the step's pointer arrays)
         # reversible: every rule's synapse states invertible; the forward then saves the rest of the frame per step
         self.reversible = reversible(rules)
         self.small = [(key, off) for key, off in self.off.items()
@@ -225,7 +226,7 @@ class _Printer:
                 continue
             L += [f"    {{ /* s_pre . dW of {rule.name} */",
                   f"        const REAL_T *restrict s = {self._pre(rule, forward=True)};",
-                  f"        const REAL_T *restrict dW = in + {self.off[('r', r, len(rule.state_scopes) - 1)]};",
+                  f"        const REAL_T *restrict dW = EI{self.eidx[('r', r, len(rule.state_scopes) - 1)]};",
                   f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
                   "            const REAL_T si = s[i];",
                   "            if (si == 0) continue;",
@@ -237,14 +238,14 @@ class _Printer:
         for d, dn in enumerate(self.dense):  # s . W of a projection from a population of the group
             if dn.target != p:
                 continue
-            src = f"in + {self.off[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}"
+            src = f"EI{self.eidx[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}"
             L += [f"    {{ /* {'the delayed ' if dn.delay else ''}{dn.name} */", f"        const REAL_T *restrict s = {src};",
                   f"        for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
                   "            const REAL_T si = s[i];", "            if (si == 0) continue;",
                   f"            const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "            #pragma omp simd",
                   f"            for (int64_t j = 0; j < {pop.N}; j++) Ic[j] += si * row[j];", "        }", "    }"]
-        L += [f"    const REAL_T *restrict R{s} = in + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
-        L += [f"    REAL_T *restrict O{s} = out + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    const REAL_T *restrict R{s} = EI{self.eidx[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    REAL_T *restrict O{s} = EO{self.eidx[('p', p, s)]};" for s in range(len(prog.state))]
         L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
         L += [f"        const REAL_T {prog.start[v]} = R{s}[n];" for s, v in enumerate(prog.state)]
         L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
@@ -260,14 +261,14 @@ class _Printer:
         rule = self.rules[r]
         n_start = len(rule.state_scopes)
 
-        def state_ref(frame: str, k: int) -> str:
-            return f"{frame}[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+        def state_ref(io: str, k: int) -> str:  # EI<e> / EO<e>: the entry's row before / after the step
+            return f"{io}{self.eidx[('r', r, k)]}[{RULE_ROW[rule.state_scopes[k]]}]"
 
         def load(k: int, x: str, sc: Any) -> str:
-            return self._rule_input(r, k, x, lambda k: state_ref("in", k))
+            return self._rule_input(r, k, x, lambda k: state_ref("EI", k))
 
         nest = native.rule_forward_nest(rule.prog, rule.inputs, rule.scopes, rule.finals, load,
-                                        lambda k, f, sc: state_ref("out", k))
+                                        lambda k, f, sc: state_ref("EO", k))
         if nest is None:
             raise KeyError(rule.name)
         lines, jvals = nest
@@ -456,14 +457,17 @@ class _Printer:
         self.arrays_b: dict[int, list[str]] = {}
         self.arrays_i: dict[int, list[str]] = {}
         self.pbars: dict[int, list[tuple[str, str, int, int]]] = {}
+        # the entries of the state before and after the step, each through its own pointer: a frame's, or a
+        # row of the start or final state tensors (the first and last step read and write those directly)
         fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
-                    "                         const REAL_T *restrict in, REAL_T *restrict out, int save) {",
+                    "                         REAL_T *const *in, REAL_T *const *out, int save) {",
                     "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)save;"]
+        fwd_step += [f"    const REAL_T *restrict EI{e} = in[{e}]; REAL_T *restrict EO{e} = out[{e}]; (void)EI{e};" for e in range(len(self.off))]
         rules_f = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
         fwd_step += ["    " + ln for p in range(len(self.pops)) for ln in self._pop_forward(p)]
         for d, dn in enumerate(self.dense):  # the delay state: this step's output of the source, for the next
             if dn.delay:
-                fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) out[{self.off[('d', d, 0)]} + i] = t->Y{dn.source}[i];")
+                fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) EO{self.eidx[('d', d, 0)]}[i] = t->Y{dn.source}[i];")
         fwd_step += ["    " + ln for ln in rules_f] + ["}"]
         # inlined where called: a step_bwd called from both backwards and compiled once ran 3x slower (55 against 175 ms)
         bwd_step = ["static inline __attribute__((always_inline)) void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
@@ -504,7 +508,7 @@ class _Printer:
             for p, pop in enumerate(self.pops):  # the surrogate of population p: its model's kind, or smooth
                 unit.append(f"static inline REAL_T surrp{p}_SFX(int kind, REAL_T x, REAL_T slope) "
                             f"{{ return kind == 3 ? surr3_SFX(x, slope) : surr{pop.kind}_SFX(x, slope); }}")
-            unit += self._structs() + fwd_step + bwd_step + inv_step + self._kernels()
+            unit += self._structs() + self._frame_ptrs() + fwd_step + bwd_step + inv_step + self._kernels()
             text += "\n".join(unit).replace("REAL_T", real).replace("SFX", sfx) + "\n"
         return text
 
@@ -591,39 +595,44 @@ class _Printer:
     def _kernels(self) -> list[str]:
         """The forward (rows in parallel, two frames used in turn; with ``cp`` it keeps each row's frame every K
         steps) and the backward (checkpoints from ``cp`` or recomputed, then segment by segment backwards)."""
-        S = self.frame
+        S, E = self.frame, len(self.off)
         fwd = self._opening("fwd", self._fields_fwd(), f"const int64_t NS = (T + K - 1) / K, NF = {self.small_size}; (void)NF;")
-        fwd += ["        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
-                "            REAL_T *cur = fa, *nxt = fb;"]
-        fwd += ["            " + ln for ln in self._load_frame("cur", "s", "sr", False)]
+        fwd += [f"        REAL_T *PS[{E}], *PF[{E}], *PA[{E}], *PB[{E}];", "        frame_ptrs_SFX(fa, PA); frame_ptrs_SFX(fb, PB);",
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
+        fwd += ["            " + ln for ln in self._tensor_ptrs("PS", "s", "sr") + self._tensor_ptrs("PF", "f", "fr")]
+        # the first step reads the start state's rows, the last writes the final state's: no copies in or out
         fwd += ["            for (int64_t k = 0; k < T; k++) {",
-                f"                if (c.cp && k % K == 0) memcpy(c.cp + (b * NS + k / K) * {S}, cur, sizeof(REAL_T) * {S});",
-                "                if (c.nf) {"] + ["                    " + ln for ln in self._small("c.nf + (b * T + k) * NF", "cur", True)] + [
+                "                REAL_T *const *src = k == 0 ? PS : (k % 2 ? PA : PB);",
+                "                REAL_T *const *dst = k == T - 1 ? PF : (k % 2 ? PB : PA);",
+                "                if (c.cp && k % K == 0) {"] + ["                    " + ln for ln in self._gather(f"c.cp + (b * NS + k / K) * {S}", "src")] + [
                 "                }",
-                "                step_fwd_SFX(&c, &t, k, b, cur, nxt, 1);",
-                "                REAL_T *sw = cur; cur = nxt; nxt = sw;", "            }"]
-        fwd += ["            " + ln for ln in self._store_frame("cur", "f", "fr")]
+                "                if (c.nf) {"] + ["                    " + ln for ln in self._small("c.nf + (b * T + k) * NF", "src", True)] + [
+                "                }",
+                "                step_fwd_SFX(&c, &t, k, b, src, dst, 1);", "            }"]
         fwd += ["        }", "        free(fa); free(fb);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
 
         bwd = self._opening("bwd", self._fields_bwd(), "const int64_t NS = (T + K - 1) / K;")
         bwd += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
                 f"        REAL_T *CPt = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
                 f"        REAL_T *SN = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (K + 1));",
+                f"        REAL_T *PA[{E}], *PB[{E}], *QA[{E}], *QB[{E}];", "        frame_ptrs_SFX(fa, PA); frame_ptrs_SFX(fb, PB);",
                 "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
                 f"            REAL_T *CP = c.cp ? c.cp + b * NS * {S} : CPt;",
                 "            if (!c.cp) {  /* the checkpoints, recomputed from the start state */",
-                "                REAL_T *cur = fa, *nxt = fb;"]
+                "                REAL_T *cur = fa, *nxt = fb, **pc = PA, **pn = PB;"]
         bwd += ["                " + ln for ln in self._load_frame("cur", "s", "sr", False)]
         bwd += ["                for (int64_t k = 0; k < (NS - 1) * K; k++) {",
                 f"                    if (k % K == 0) memcpy(CP + (k / K) * {S}, cur, sizeof(REAL_T) * {S});",
-                "                    step_fwd_SFX(&c, &t, k, b, cur, nxt, 0);",
-                "                    REAL_T *sw = cur; cur = nxt; nxt = sw;", "                }",
+                "                    step_fwd_SFX(&c, &t, k, b, pc, pn, 0);",
+                "                    REAL_T *sw = cur; cur = nxt; nxt = sw; REAL_T **pw = pc; pc = pn; pn = pw;", "                }",
                 f"                if (NS > 0) memcpy(CP + (NS - 1) * {S}, cur, sizeof(REAL_T) * {S});", "            }"]
         bwd += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
         bwd += ["            for (int64_t sg = NS - 1; sg >= 0; sg--) {",
                 "                const int64_t k0 = sg * K, k1 = k0 + K < T ? k0 + K : T;",
                 f"                memcpy(SN, CP + sg * {S}, sizeof(REAL_T) * {S});",
-                f"                for (int64_t k = k0; k < k1; k++) step_fwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, 0);",
+                "                for (int64_t k = k0; k < k1; k++) {",
+                f"                    frame_ptrs_SFX(SN + (k - k0) * {S}, QA); frame_ptrs_SFX(SN + (k - k0 + 1) * {S}, QB);",
+                "                    step_fwd_SFX(&c, &t, k, b, QA, QB, 0);", "                }",
                 f"                for (int64_t k = k1 - 1; k >= k0; k--) step_bwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, bar);",
                 "            }"]
         bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
@@ -663,14 +672,30 @@ class _Printer:
         return L + [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame});"]
 
     def _small(self, buf: str, frame: str, save: bool) -> list[str]:
-        """Copy the frame's entries that are not per synapse into (``save``) or out of the small frame ``buf``."""
+        """Copy the entries that are not per synapse into the small frame ``buf`` from the entries' pointers
+        ``frame`` (``save``), or out of it into the frame ``frame``."""
         L, n = [], 0
         for key, off in self.small:
             size = self._entry_size(key)
-            dst, src = (f"{buf} + {n}", f"{frame} + {off}") if save else (f"{frame} + {off}", f"{buf} + {n}")
+            dst, src = (f"{buf} + {n}", f"{frame}[{self.eidx[key]}]") if save else (f"{frame} + {off}", f"{buf} + {n}")
             L.append(f"memcpy({dst}, {src}, sizeof(REAL_T) * {size});")
             n += size
         return L
+
+    def _gather(self, dst: str, ptrs: str) -> list[str]:
+        """Copy every entry from its pointer in ``ptrs`` into the frame ``dst``."""
+        return [f"memcpy({dst} + {off}, {ptrs}[{self.eidx[key]}], sizeof(REAL_T) * {self._entry_size(key)});"
+                for key, off in self.off.items()]
+
+    def _tensor_ptrs(self, arr: str, prefix_p: str, prefix_r: str) -> list[str]:
+        """``arr[e]``: entry e's row b of the state tensors ``<prefix><i>_<s>``."""
+        return [f"{arr}[{self.eidx[key]}] = c.{self._prefix(key[0], prefix_p, prefix_r)}{key[1]}_{key[2]} + b * {self._entry_size(key)};"
+                for key in self.off]
+
+    def _frame_ptrs(self) -> list[str]:
+        """``frame_ptrs``: the entries' pointers into one frame."""
+        return (["static inline void frame_ptrs_SFX(REAL_T *f, REAL_T **P) {"]
+                + [f"    P[{self.eidx[key]}] = f + {off};" for key, off in self.off.items()] + ["}"])
 
     def _sum_bars(self) -> list[str]:
         """After a backward: each thread adds its parameter bars to the gradients, then frees its arrays."""
