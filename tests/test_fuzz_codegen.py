@@ -268,7 +268,7 @@ def _group_kernel(model):
     return sys.modules[type(model).__module__].NATIVE_group
 
 
-def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
+def _two_plastic(spec: str, index: str, recurrent: bool | str = False) -> str:
     """The random rule on two plastic projections into two stepped populations, one of which also has a
     non-plastic input and the other learnable neuron parameters; the modulator per pre- or post-synaptic neuron."""
     head = spec.split("network:")[0] + """neurons:
@@ -285,21 +285,27 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
       reset: subtract
       surrogate: {function: atan, slope: 2.0}
 """
+    m_rec = None
     if recurrent:  # b recurrent through a delay, c fed by b in the same step, plastic b -> c inside the group
         m_b, m_c = {"pre": ("m[0:4]", "m[4:7]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:18]")}[index]
-        middle = """    - {name: rec, from: b, to: b, delay: 1, weight: {dist: uniform, low: -0.5, high: 0.8}}
-    - {name: p2, from: b, to: c, rule: random_rule, weight: {dist: uniform, low: 0.0, high: 1.0}}
-    - {name: bc, from: b, to: c, weight: {dist: uniform, low: -0.5, high: 0.5}}
+        rule = ""
+        if recurrent == "plastic":  # the delayed b -> b plastic too: its rule sees the delayed spikes
+            m_rec = {"pre": "m[7:10]", "post": "m[5:8]", "synapse": "m[18:27]"}[index]
+            rule = " rule: random_rule,"
+        middle = f"""    - {{name: rec, from: b, to: b, delay: 1,{rule} weight: {{dist: uniform, low: -0.5, high: 0.8}}}}
+    - {{name: p2, from: b, to: c, rule: random_rule, weight: {{dist: uniform, low: 0.0, high: 1.0}}}}
+    - {{name: bc, from: b, to: c, weight: {{dist: uniform, low: -0.5, high: 0.5}}}}
 """
     else:
         m_b, m_c = {"pre": ("m[0:4]", "m[4:8]"), "post": ("m[0:3]", "m[3:5]"), "synapse": ("m[0:12]", "m[12:20]")}[index]
         middle = """    - {name: p2, from: a, to: c, rule: random_rule, weight: {dist: uniform, low: 0.0, high: 1.0}}
     - {from: x, to: b, weight: {dist: uniform, low: -0.5, high: 0.5}}
 """
+    rec_route = f'    - {{from: "{m_rec}", to: rec.M}}\n' if m_rec else ""
     return head + f"""network:
   inputs:
     x: {{size: 3}}
-    m: {{size: 20}}
+    m: {{size: 30}}
   populations:
     a: {{model: lif, size: 4}}
     b: {{model: lif, size: 3}}
@@ -314,7 +320,7 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
   routes:
     - {{from: "{m_b}", to: p1.M}}
     - {{from: "{m_c}", to: p2.M}}
-  outputs:
+{rec_route}  outputs:
     y: y
 """
 
@@ -322,14 +328,15 @@ def _two_plastic(spec: str, index: str, recurrent: bool = False) -> str:
 @settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post", "synapse"]), smooth=st.booleans(),
        T=st.sampled_from([1, 2, 5, 7]), segments=st.sampled_from(["reversed", "reversed", "one", "kept", "recomputed"]),
-       recurrent=st.booleans())
-def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, segments: str, recurrent: bool,
+       recurrent=st.sampled_from([False, True, "plastic"]))
+def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T: int, segments: str, recurrent: bool | str,
                                    tmp_path_factory, monkeypatch) -> None:
     """The stepped group as one C kernel per batch row (backends/torch/native_group.py) against the eager
     stepped loop: outputs, final states and the gradients of parameters, inputs and start states, from random
     start states, the backward running the steps in reverse (affine rules), replaying them in one segment or in
     ⌈√T⌉-step ones (checkpoints kept by the forward or recomputed); feed-forward, or with a
-    delayed recurrent projection, a same-step projection and a plastic one between populations of the group."""
+    delayed recurrent projection (plastic or not), a same-step projection and a plastic one between populations
+    of the group."""
     from snnspec.backends.torch import native_group
 
     spec = data.draw(rule_specs(index))
@@ -353,7 +360,7 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
     g = torch.Generator().manual_seed(seed)
     B = 3
     X = {"x": torch.rand(T, B, 3, generator=g, dtype=torch.float64) * 2.0,
-         "m": torch.randn(T, B, 20, generator=g, dtype=torch.float64)}
+         "m": torch.randn(T, B, 30, generator=g, dtype=torch.float64)}
     w = torch.randn(T, B, 2, generator=g, dtype=torch.float64)
     start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
     results = []

@@ -167,6 +167,46 @@ def test_delayed_plastic_projection_equals_a_hand_reference() -> None:
     assert abs(sf["rec__dW"].reshape(B, 5, 5) - dW.numpy()).max() < 1e-12
 
 
+@pytest.mark.parametrize("backward", ["reversed", "replayed"])
+def test_delayed_plastic_projection_runs_in_the_group_kernel(backward: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The delayed plastic a -> a of tests/specs/recurrent_plastic.yaml in the group kernel (its delay state an
+    entry of the frame, its presynaptic bars that entry's): outputs, final states and every gradient (weights,
+    rule parameters, inputs, start states with the delay state's) equal the eager loop's."""
+    from snnspec.backends.torch import native_group
+
+    model = snnspec.load(HERE / "specs" / "recurrent_plastic.yaml", dtype=torch.float64)
+    if _group_kernel(model).lib() is None:
+        pytest.skip("no C compiler: the native kernels are not built")
+    monkeypatch.setattr(native_group, "REVERSE_LOG_GAIN", 2.0 if backward == "reversed" else -1.0)
+    calls: list[str] = []
+    original = native_group.NativeGroup.call
+    monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
+    g = torch.Generator().manual_seed(8)
+    T, B = 12, 3
+    X = {"x": torch.rand(T, B, 3, generator=g, dtype=torch.float64) * 1.5, "m": torch.randn(T, B, 10, generator=g, dtype=torch.float64)}
+    start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
+    results = []
+    for native in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", native)
+        model.zero_grad()
+        xs = {k: v.clone().requires_grad_(True) for k, v in X.items()}
+        st0 = {k: v.clone().requires_grad_(k != "t") for k, v in start.items()}
+        out, st1 = model.run(xs, st0)
+        (out["y"].sum() + sum((v * (i + 1) * 0.1).sum() for i, (k, v) in enumerate(st1.items()) if k != "t")).backward()
+        grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+        grads.update({f"input {k}": v.grad for k, v in xs.items()})
+        grads.update({f"start {k}": v.grad for k, v in st0.items() if v.grad is not None})
+        results.append((out["y"].detach(), {k: v.detach() for k, v in st1.items()}, grads))
+    assert calls == ["group_fwd", "group_bwdr" if backward == "reversed" else "group_bwd"], calls
+    (o1, s1, g1), (o0, s0, g0) = results
+    torch.testing.assert_close(o1, o0, rtol=1e-12, atol=1e-12)
+    for k in s0:
+        torch.testing.assert_close(s1[k], s0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"state {k}: {m}")
+    assert "start rec__delay" in g0 and g1.keys() == g0.keys()
+    for k in g0:
+        torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
+
+
 def test_step_repeated_equals_run() -> None:
     torch.manual_seed(2)
     model = snnspec.load(SPECS / "sma.yaml")

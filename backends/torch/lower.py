@@ -925,8 +925,9 @@ def _width(ir: IR, node: str) -> int:
 def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str, Any], neurons: dict[str, dict[str, Any]],
                  rules: dict[str, dict[str, Any]], window_of: Any) -> dict[str, Any] | None:
     """The stepped group as one native kernel (native_group.py), or None where it does not apply: the group holds
-    only populations and rules, each population's inputs come from outside the group (plastic or not, no delays),
-    its model prints as C, every rule prints as C and reads its modulators from outside the group."""
+    only populations and rules, a population's inputs come from outside the group (plastic or not, no delay) or
+    from a population of the group (plastic or not, delayed or not), its model prints as C, every rule prints as C
+    and reads its modulators from outside the group."""
     from snnspec.backends.torch import native_group as ng
 
     projs = ir.projections()
@@ -955,8 +956,8 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
             if e.target != name:
                 continue
             inside = e.source in in_group
-            if (inside and e.source not in pop_names) or (e.delay and (e.plastic or not inside)):
-                return None  # a module in the group, a delayed plastic projection or a delayed input
+            if (inside and e.source not in pop_names) or (e.delay and not inside):
+                return None  # a module in the group or a delayed input
             if e.plastic and (e.density < 1.0 or rules[e.name]["native_parts"] is None):
                 return None
             b = f'P["{e.name}__b"]' if e.bias else None
@@ -968,6 +969,10 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                 biases += [b] if b else []
             elif inside:  # plastic from a population of the group: s @ (W0 + dW) in the kernel
                 biases += [b] if b else []
+                if e.delay:  # its delay state, an entry of the frame like a dense projection's
+                    dense.append(ng.GroupDense(e.name, len(gpops), pop_names.index(e.source), True, plastic=True))
+                    dense_w.append(f'P["{e.name}__W"]')
+                    dstates.append(f'st["{e.name}__delay"]')
             else:
                 terms.append(f'{window_of(e.source)} @ P["{e.name}__W"]' + (f" + {b}" if b else ""))
         prog = ctx["program"]
@@ -1000,7 +1005,9 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                                    parts["prog"], parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
                                    parts["recompute"], parts["adjoint"], parts["seeds"], grads,
                                    parts["passthrough"], parts["state_scopes"], mods, parts["params"],
-                                   pop_names.index(e.source) if inside else None, _inverse(parts)))
+                                   pop_names.index(e.source) if inside else None,
+                                   next((d for d, dn in enumerate(dense) if dn.name == e.name), None) if e.delay else None,
+                                   _inverse(parts)))
         rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
         rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
     source = ng.group_source("group", gpops, grules, widths, dense)
@@ -1009,9 +1016,9 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     layout = {"name": "group", "kinds": [p.kind for p in gpops], "widths": widths,
               "frame": ng.frame_size(gpops, grules, dense),
               "pops": [{"N": p.N, "params": len(p.params), "states": len(p.prog.state)} for p in gpops],
-              "rules": [{"params": len(r.params), "states": len(r.state_scopes), "pop": r.pop, "src_pop": r.src_pop}
-                        for r in grules],
-              "dense": [{"target": d.target, "source": d.source, "delay": d.delay} for d in dense],
+              "rules": [{"params": len(r.params), "states": len(r.state_scopes), "pop": r.pop, "src_pop": r.src_pop,
+                         "src_delay": r.src_delay} for r in grules],
+              "dense": [{"target": d.target, "source": d.source, "delay": d.delay, "plastic": d.plastic} for d in dense],
               # the backward runs the steps in reverse (no replay) where every rule's synapse states invert
               "reversible": ng.has_reversed(source, "group"),
               "log_gain": max([0.0] + [r.inverse.log_gain for r in grules if r.inverse is not None]),

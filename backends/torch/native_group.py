@@ -72,6 +72,7 @@ class GroupRule:
     mods: dict[str, tuple[int, int, str]] = field(default_factory=dict)  # input -> (window, offset, index)
     params: list[tuple[str, str]] = field(default_factory=list)  # input -> scope ("", i, j, ij); W0 first
     src_pop: int | None = None  # the presynaptic population when it is in the group (then ``src`` is unused)
+    src_delay: int | None = None  # with a delay: the group's delay entry (a GroupDense marked plastic) it reads
     inverse: Any = None  # the step run backwards (snnspec.expr.invert.Inverse) where every synapse state allows it
 
 
@@ -84,6 +85,7 @@ class GroupDense:
     target: int
     source: int
     delay: bool
+    plastic: bool = False  # the delay state of a delayed plastic projection (its current is the rule's)
 
 
 def _size(scope: str, P: int, Q: int) -> int:
@@ -236,7 +238,7 @@ class _Printer:
                   f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'};",
                   "        }", "    }"]
         for d, dn in enumerate(self.dense):  # s . W of a projection from a population of the group
-            if dn.target != p:
+            if dn.target != p or dn.plastic:
                 continue
             src = f"EI{self.eidx[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}"
             L += [f"    {{ /* {'the delayed ' if dn.delay else ''}{dn.name} */", f"        const REAL_T *restrict s = {src};",
@@ -288,6 +290,8 @@ class _Printer:
         if x == "W0":
             return f"c->rp{r}_0[i * Q + j]"
         if x == "s_pre":
+            if rule.src_delay is not None:  # the source's output of the step before, in the delay entry
+                return f"EI{self.eidx[('d', rule.src_delay, 0)]}[i]"
             if rule.src_pop is not None:
                 return f"t->Y{rule.src_pop}[i]"
             return f"c->win{rule.src}[(k * c->B + b) * {self.widths[rule.src]} + i]"
@@ -318,6 +322,8 @@ class _Printer:
                 return frame("after", final_of[x])
             if x == "s_post":  # the population's output at step k, saved by the forward
                 return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+            if x == "s_pre" and rule.src_delay is not None:
+                return f"before[{self.off[('d', rule.src_delay, 0)]} + i]"
             if x == "s_pre" and rule.src_pop is not None:
                 return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
             return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
@@ -329,7 +335,7 @@ class _Printer:
             if x in start_of:
                 return f"{frame('bar', start_of[x])} = {v};"
             if x == "s_pre":
-                return f"t->{'SPB' + str(r) if rule.src_pop is None else 'YB' + str(rule.src_pop)}[i] += {v};"
+                return f"{self._pre_bar(r)}[i] += {v};"
             if x == "s_post":
                 return f"t->YB{rule.pop}[j] += {v};"
             if x in rule.mods:
@@ -378,6 +384,8 @@ class _Printer:
                 return frame("before", start_of[x])
             if x == "s_post":
                 return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+            if x == "s_pre" and rule.src_delay is not None:
+                return f"before[{self.off[('d', rule.src_delay, 0)]} + i]"
             if x == "s_pre" and rule.src_pop is not None:
                 return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
             return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
@@ -439,9 +447,9 @@ class _Printer:
                   f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
                   "            #pragma omp simd reduction(+:acc)",
                   f"            for (int64_t j = 0; j < {rule.Q}; j++) {{ acc += {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'} * IB[j]; grow[j] += si * IB[j]; }}",
-                  f"            t->{'SPB' + str(r) if rule.src_pop is None else 'YB' + str(rule.src_pop)}[i] += acc;", "        }", "    }"]
+                  f"            {self._pre_bar(r)}[i] += acc;", "        }", "    }"]
         for d, dn in enumerate(self.dense):  # s . W from the group: the source's bar (or its delay state's)
-            if dn.target != p:
+            if dn.target != p or dn.plastic:
                 continue
             dst = f"bar[{self.off[('d', d, 0)]} + i] =" if dn.delay else f"t->YB{dn.source}[i] +="
             L += [f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
@@ -476,8 +484,10 @@ class _Printer:
         for p, pop in enumerate(self.pops):
             bwd_step.append(f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;")
         for d, dn in enumerate(self.dense):  # a delay state's final bar: its source's output at this step
-            if dn.delay:
-                bwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) t->YB{dn.source}[i] += bar[{self.off[('d', d, 0)]} + i];")
+            if dn.delay:  # (a plastic one's bar before the step is then summed from zero by its rule and current)
+                off = self.off[("d", d, 0)]
+                zero = f" bar[{off} + i] = 0;" if dn.plastic else ""
+                bwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{ t->YB{dn.source}[i] += bar[{off} + i];{zero} }}")
         for r, rule in enumerate(self.rules):
             bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) t->SPB{r}[i] = 0;")
         for r in reversed(range(len(self.rules))):
@@ -561,9 +571,19 @@ class _Printer:
         """The field prefix of a frame entry's tensor: populations', rules' (``..r``) or delay states' (``..d``)."""
         return prefix_p if kind == "p" else prefix_r if kind == "r" else prefix_r[:-1] + "d"
 
+    def _pre_bar(self, r: int) -> str:
+        """Where the bars of rule r's presynaptic values go: a window's (summed per step), the in-group source's
+        output bar, or its delay entry's (the state before the step)."""
+        rule = self.rules[r]
+        if rule.src_delay is not None:
+            return f"(bar + {self.off[('d', rule.src_delay, 0)]})"
+        return f"t->SPB{r}" if rule.src_pop is None else f"t->YB{rule.src_pop}"
+
     def _pre(self, rule: GroupRule, forward: bool) -> str:
         """Pointer to the presynaptic values of ``rule`` at row b, step k: a window, or a group population's
         output (this step's in the forward, the saved one in the backward)."""
+        if rule.src_delay is not None:  # the delay entry: the source's output of the step before
+            return f"EI{self.eidx[('d', rule.src_delay, 0)]}" if forward else f"before + {self.off[('d', rule.src_delay, 0)]}"
         if rule.src_pop is None:
             return f"c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]}"
         if forward:
@@ -888,16 +908,20 @@ def _make_fn() -> Any:
             # a projection between populations of the group: dL/dW = sum over steps and rows of s (its source's
             # output, or for a delayed one the output of the step before) times the bar of the target's current
             outs = saved[n_in:n_in + n_p]
-            g_dw, delays = [], iter(parts["ds"])
+            g_dw, delays, delayed = [], iter(parts["ds"]), []
             for d in ng.layout.get("dense", []):
                 src = outs[d["source"]]
                 if d["delay"]:
                     src = torch.cat([next(delays).unsqueeze(0), src[:-1]])
-                g_dw.append(src.reshape(-1, src.shape[-1]).t() @ g_iext[d["target"]].reshape(-1, g_iext[d["target"]].shape[-1]))
+                delayed.append(src)
+                # (a delayed plastic projection's entry: its weights are the rule's W0, their gradient below)
+                g_dw.append(None if d.get("plastic") else
+                            src.reshape(-1, src.shape[-1]).t() @ g_iext[d["target"]].reshape(-1, g_iext[d["target"]].shape[-1]))
             k = 0
             for r in ng.layout["rules"]:  # W0 of a plastic projection from the group: its current's part too
                 if r.get("src_pop") is not None:
-                    src, gi = outs[r["src_pop"]], g_iext[r["pop"]]
+                    src = delayed[r["src_delay"]] if r.get("src_delay") is not None else outs[r["src_pop"]]
+                    gi = g_iext[r["pop"]]
                     g_r[k] += src.reshape(-1, src.shape[-1]).t() @ gi.reshape(-1, gi.shape[-1])
                 k += r["params"]
             return (None, None, None, None, *g_iext, *g_wins, *g_q, *g_r, *g_dw, *g_st)
