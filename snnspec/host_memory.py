@@ -11,9 +11,12 @@ kernel zeroes and maps them one 4 KiB page at a time. Measured here (2 cores, SM
 through ``mallopt``, and turns the per-block ``mmap`` off (``M_MMAP_MAX`` 0): 32 MiB is glibc's ceiling for the
 threshold, and a block above it (one synapse state of SMA at batch 1024: 1024 × 128 × 64 floats, 32 MiB) was
 mapped afresh every step — 12,600 page faults and half the time of a B 1024 closed-loop ``step`` (36 against 19
-ms). Every block then comes from the heap and is reused once freed. The cost is that up to the trim threshold
-of freed memory stays resident. ``snnspec.load`` calls it for models on the CPU unless
-``SNNSPEC_KEEP_FREED_MEMORY=0``; it does nothing off glibc.
+ms). Blocks allocated on the main thread then come from the heap and are reused once freed (thread arenas
+still map blocks of ≥ 64 MiB, whatever the setting). The costs: freed memory at the top of the heap stays
+resident up to the trim threshold, and a large block freed below a live one (a one-off evaluation at a larger
+batch) stays resident as a hole in the heap, with no bound — :func:`release_freed_memory` (``malloc_trim``)
+hands such memory back. ``snnspec.load`` calls :func:`keep_freed_memory` for models on the CPU unless
+``SNNSPEC_KEEP_FREED_MEMORY=0``; off glibc neither does anything.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ def enabled_by_environment() -> bool:
 
 
 def keep_freed_memory(trim_threshold: int = TRIM_THRESHOLD, mmap_threshold: int = MMAP_THRESHOLD_MAX) -> bool:
-    """Set glibc's trim and mmap thresholds (once per process); True when glibc accepted both."""
+    """Set glibc's trim and mmap thresholds and turn its per-block mmap off (once per process); True when glibc
+    accepted all three."""
     global _applied
     if _applied is not None:
         return _applied
@@ -53,6 +57,18 @@ def keep_freed_memory(trim_threshold: int = TRIM_THRESHOLD, mmap_threshold: int 
     ok_max = mallopt(M_MMAP_MAX, 0) == 1  # blocks above the threshold from the heap too (see above)
     _applied = ok_mmap and ok_trim and ok_max
     return _applied
+
+
+def release_freed_memory() -> bool:
+    """Hand freed heap memory back to the kernel now (glibc ``malloc_trim(0)``: the top of the heap and whole
+    free pages inside it); True when glibc released something. Call it after a one-off large allocation."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):
+        return False
+    trim.argtypes, trim.restype = (ctypes.c_size_t,), ctypes.c_int
+    return trim(0) == 1
 
 
 def state() -> str:

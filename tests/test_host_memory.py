@@ -93,3 +93,25 @@ print(ok, faults())
         assert ok == "True"
     assert int(counts["default"]) > 10 * 10 * 1024, counts  # 2 x 40 MiB of fresh pages per repeat
     assert int(counts["raised"]) < 1000, counts
+
+
+@pytest.mark.skipif(not glibc, reason="malloc_trim is glibc's")
+def test_a_freed_hole_below_a_live_block_is_released_on_request() -> None:
+    """With the per-block mmap off, a large block freed below a live one stays resident (a hole in the heap);
+    release_freed_memory hands it back (found by review: 1.5 GiB stayed resident)."""
+    code = """
+import torch
+from snnspec import host_memory as h
+def rss():
+    return int(open("/proc/self/statm").read().split()[1]) * 4096 >> 20
+h.keep_freed_memory()
+base = rss()
+big = torch.ones(64 << 20)  # 256 MiB
+small = torch.ones(1 << 20)  # 4 MiB above it: the big block is not at the top
+del big
+held = rss() - base
+print(held, h.release_freed_memory(), rss() - base)
+"""
+    held, released, after = _run(code).split()
+    assert int(held) > 200, held  # the hole stayed resident
+    assert released == "True" and int(after) < 50, (held, after)
