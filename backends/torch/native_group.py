@@ -320,13 +320,7 @@ class _Printer:
                 return frame("before", start_of[x])
             if x in final_of and x not in rule.inputs:  # a saved output: the state after the step
                 return frame("after", final_of[x])
-            if x == "s_post":  # the population's output at step k, saved by the forward
-                return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
-            if x == "s_pre" and rule.src_delay is not None:
-                return f"before[{self.off[('d', rule.src_delay, 0)]} + i]"
-            if x == "s_pre" and rule.src_pop is not None:
-                return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
-            return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
+            return self._spikes_at_k(r, x) or self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
 
         def seed(x: str, sc: Any) -> str:
             return frame("bar", final_of[x])
@@ -382,13 +376,7 @@ class _Printer:
                 return frame("after", start_of[x])
             if x in start_of:  # a start that is not per synapse: the saved small frame
                 return frame("before", start_of[x])
-            if x == "s_post":
-                return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
-            if x == "s_pre" and rule.src_delay is not None:
-                return f"before[{self.off[('d', rule.src_delay, 0)]} + i]"
-            if x == "s_pre" and rule.src_pop is not None:
-                return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
-            return self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
+            return self._spikes_at_k(r, x) or self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
 
         scopes = {x: rule.scopes[x] for x in inv.inputs if x in rule.scopes}
         scopes.update({f: "bij" for f in inv.finals})
@@ -570,6 +558,18 @@ class _Printer:
     def _prefix(kind: str, prefix_p: str, prefix_r: str) -> str:
         """The field prefix of a frame entry's tensor: populations', rules' (``..r``) or delay states' (``..d``)."""
         return prefix_p if kind == "p" else prefix_r if kind == "r" else prefix_r[:-1] + "d"
+
+    def _spikes_at_k(self, r: int, x: str) -> str | None:
+        """Walking backwards: rule r's ``s_post`` or in-group ``s_pre`` at step k (the populations' outputs the
+        forward saved, or the delay entry of the frame before the step); None for any other input."""
+        rule = self.rules[r]
+        if x == "s_post":
+            return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+        if x == "s_pre" and rule.src_delay is not None:
+            return f"before[{self.off[('d', rule.src_delay, 0)]} + i]"
+        if x == "s_pre" and rule.src_pop is not None:
+            return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
+        return None
 
     def _pre_bar(self, r: int) -> str:
         """Where the bars of rule r's presynaptic values go: a window's (summed per step), the in-group source's
