@@ -153,9 +153,14 @@ def rule_specs(draw, index: str = "post") -> str:
         free = [x for x in syn if x not in ("E", "W")]
         u_e = f"0.9 * E + lr * {draw(rule_expressions(free, 2))}"
         u_w = f"W + 0.05 * M * E + 0.01 * {draw(rule_expressions(free + ['E'] * (form == 'affine'), 2))} + 0.02 * q"
-    updates = [f"E = {u_e}", f"W = {u_w}"]
-    if form.endswith("w_first"):  # (clipped: E's update may read W after W's update)
-        updates.reverse()
+    # half the time a second synapse state F, read by W, reading E after its update (inverted after E)
+    two = draw(st.booleans())
+    u_f = "clip(0.8 * F + 0.1 * E * s_pre, -3, 3)" if form.startswith("clipped") else "0.8 * F + 0.1 * E * s_pre - 0.05 * x_post"
+    updates = [f"E = {u_e}"] + ([f"F = {u_f}"] if two else []) + [f"W = {u_w}" + (" + 0.03 * F" if two else "")]
+    if form.endswith("w_first"):  # W first (clipped: E's update may read W after W's update)
+        updates = updates[-1:] + updates[:-1]
+    f_state = "\n      F: {scope: synapse}" if two else ""
+    update_lines = "".join(f"      - {u}\n" for u in updates)
     return f"""snnspec: 1
 name: rule_fuzz
 include: [lib/neurons]
@@ -169,15 +174,13 @@ rules:
     state:
       x_pre: {{scope: pre}}
       x_post: {{scope: post}}
-      E: {{scope: synapse}}
+      E: {{scope: synapse}}{f_state}
       q: {{scope: post}}
     update:
       - q = 0.5 * s_post + 0.1 * x_post
       - x_pre = {u_pre}
       - x_post = clip(g * x_post + s_post + 0.1 * {e_post}, -3, 3)
-      - {updates[0]}
-      - {updates[1]}
-network:
+{update_lines}network:
   inputs:
     x: {{size: 3}}
     m: {{size: 3}}
@@ -347,13 +350,13 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
         pytest.skip("no C compiler: the native kernels are not built")
     affine = "clip(W" not in spec and "clip(g * E" not in spec  # the rule's synapse updates drawn affine
     assert _group_kernel(model).layout["reversible"] == affine, spec  # (their inverses do not read each other)
-    reverse = affine and segments == "reversed"
     # set every time (hypothesis runs all examples inside one monkeypatch): "reversed" where the rules invert
     # (else replayed in one segment), "one" replayed in one segment, else in segments of ⌈√T⌉ steps, their
     # checkpoints kept by the forward or recomputed
     monkeypatch.setattr(native_group, "REVERSE_LOG_GAIN", 2.0 if segments == "reversed" else -1.0)
     monkeypatch.setattr(native_group, "REPLAY_BYTES", (8 << 20) if segments in ("reversed", "one") else 0)
     monkeypatch.setattr(native_group, "CHECKPOINT_BYTES", 0 if segments == "recomputed" else (1 << 30))
+    reverse = affine and segments == "reversed" and native_group.reverses(_group_kernel(model).layout, T)
     calls: list[str] = []
     original = native_group.NativeGroup.call
     monkeypatch.setattr(native_group.NativeGroup, "call", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
