@@ -28,6 +28,7 @@ rules:
       x_pre: {{scope: pre}}
       x_post: {{scope: post}}
       E: {{scope: synapse}}
+      F: {{scope: synapse}}
     update:
 {updates}
 network:
@@ -115,14 +116,14 @@ def test_a_clipped_weight_does_not_invert_but_a_state_left_alone_does(tmp_path: 
     assert _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post",
                  "E = 0.9 * E + x_pre * s_post", "W = clip(W + M * E, -1, 1)") is None
     inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + M * x_pre * x_post")
-    assert inv is not None and inv.unchanged == ["E__0"] and inv.starts == ["dW__0"] and inv.log_gain == 0
+    assert inv is not None and inv.unchanged == ["E__0", "F__0"] and inv.starts == ["dW__0"] and inv.log_gain == 0
 
 
 def test_a_state_left_alone_and_read_by_another_update_is_an_input_of_the_inverse(tmp_path: Path) -> None:
     """E never written, W's update reads it: W inverts with E as it is (found by review: the inverse read a name
     it was never given, and the whole group kernel was lost)."""
     inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + M * E * x_pre")
-    assert inv is not None and inv.unchanged == ["E__0"] and "E__0" in inv.inputs
+    assert inv is not None and inv.unchanged == ["E__0", "F__0"] and "E__0" in inv.inputs
     _round_trip(_parts(tmp_path / "inv.yaml", "p"), inv)
 
 
@@ -158,3 +159,12 @@ def test_a_rule_reading_the_weight_after_its_update_loads_and_runs_as_eager(tmp_
     torch.testing.assert_close(res[0][0], res[1][0], rtol=1e-12, atol=1e-12)
     for k in res[1][1]:
         torch.testing.assert_close(res[0][1][k], res[1][1][k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
+
+
+def test_three_states_invert_in_dependency_order(tmp_path: Path) -> None:
+    """W first, reading E and F before their updates; F reads E after its update: E, then F, then W."""
+    inv = _rule(tmp_path, "x_pre = 0.9 * x_pre + s_pre", "x_post = 0.9 * x_post + s_post", "W = W + M * E + 0.5 * F",
+                "E = 0.9 * E + lr * x_pre * s_post", "F = 0.8 * F + E * s_pre - 0.1 * x_post")
+    assert inv is not None and inv.starts == ["E__0", "F__0", "dW__0"]
+    assert inv.log_gain == pytest.approx(-math.log(0.8))
+    _round_trip(_parts(tmp_path / "inv.yaml", "p"), inv)
