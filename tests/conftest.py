@@ -1,4 +1,4 @@
-"""Shared fixtures: paths of the repository's specs."""
+"""Shared fixtures: paths of the repository's specs; a window with every gradient, for native-vs-eager checks."""
 
 from __future__ import annotations
 
@@ -23,3 +23,19 @@ def network_specs() -> list[Path]:
         if "\nnetwork:" in p.read_text():
             out.append(p)
     return out
+
+
+def window_with_grads(model, X: dict, start: dict, weight=None, outputs=None) -> tuple[dict, dict, dict]:
+    """One window of ``model`` from ``start`` with gradients on every input and start state: (outputs, final
+    states, gradients of the parameters, of the inputs ``input <k>`` and of the start states ``start <k>``).
+    Loss: ``Σ y·weight`` (``y`` the output "y", weight 1 if None) plus each final state times 0.1 (i + 1)."""
+    model.zero_grad()
+    xs = {k: v.clone().requires_grad_(True) for k, v in X.items()}
+    st0 = {k: v.clone().requires_grad_(k != "t") for k, v in start.items()}
+    out, st1 = model.run(xs, st0, outputs=outputs)
+    y = out["y"] if weight is None else out["y"] * weight
+    (y.sum() + sum((v * (i + 1) * 0.1).sum() for i, (k, v) in enumerate(st1.items()) if k != "t")).backward()
+    grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+    grads.update({f"input {k}": v.grad.clone() for k, v in xs.items()})
+    grads.update({f"start {k}": v.grad.clone() for k, v in st0.items() if v.grad is not None})
+    return {k: v.detach() for k, v in out.items()}, {k: v.detach() for k, v in st1.items()}, grads

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 torch = pytest.importorskip("torch")
 
 import snnspec  # noqa: E402
+from conftest import window_with_grads  # noqa: E402
 
 SYMBOLS = ["v", "u", "I", "a", "b", "c"]
 
@@ -369,16 +370,7 @@ def test_native_group_equals_eager(data, seed: int, index: str, smooth: bool, T:
     results = []
     for native in ("1", "0"):
         monkeypatch.setenv("SNNSPEC_NATIVE", native)
-        model.zero_grad()
-        xs = {k: v.clone().requires_grad_(True) for k, v in X.items()}
-        st0 = {k: v.clone().requires_grad_(k != "t") for k, v in start.items()}
-        out, st1 = model.run(xs, st0, outputs=("y", "b", "c"))
-        loss = (out["y"] * w).sum() + sum((v * (i + 1) * 0.1).sum() for i, (k, v) in enumerate(st1.items()) if k != "t")
-        loss.backward()
-        grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
-        grads.update({f"input {k}": v.grad.clone() for k, v in xs.items()})
-        grads.update({f"start {k}": v.grad.clone() for k, v in st0.items() if v.grad is not None})
-        results.append(({k: v.detach() for k, v in out.items()}, {k: v.detach() for k, v in st1.items()}, grads))
+        results.append(window_with_grads(model, X, start, w, outputs=("y", "b", "c")))
         if native == "1":
             assert calls == ["group_fwd", "group_bwdr" if reverse else "group_bwd"], calls  # the group ran in C
     (o1, s1, g1), (o0, s0, g0) = results

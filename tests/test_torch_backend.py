@@ -11,7 +11,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 import snnspec  # noqa: E402
-from conftest import EXAMPLES, SPECS  # noqa: E402
+from conftest import EXAMPLES, SPECS, window_with_grads  # noqa: E402
 
 HERE = Path(__file__).parent
 
@@ -188,18 +188,10 @@ def test_delayed_plastic_projection_runs_in_the_group_kernel(backward: str, monk
     results = []
     for native in ("1", "0"):
         monkeypatch.setenv("SNNSPEC_NATIVE", native)
-        model.zero_grad()
-        xs = {k: v.clone().requires_grad_(True) for k, v in X.items()}
-        st0 = {k: v.clone().requires_grad_(k != "t") for k, v in start.items()}
-        out, st1 = model.run(xs, st0)
-        (out["y"].sum() + sum((v * (i + 1) * 0.1).sum() for i, (k, v) in enumerate(st1.items()) if k != "t")).backward()
-        grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
-        grads.update({f"input {k}": v.grad for k, v in xs.items()})
-        grads.update({f"start {k}": v.grad for k, v in st0.items() if v.grad is not None})
-        results.append((out["y"].detach(), {k: v.detach() for k, v in st1.items()}, grads))
+        results.append(window_with_grads(model, X, start))
     assert calls == ["group_fwd", "group_bwdr" if backward == "reversed" else "group_bwd"], calls
     (o1, s1, g1), (o0, s0, g0) = results
-    torch.testing.assert_close(o1, o0, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(o1["y"], o0["y"], rtol=1e-12, atol=1e-12)
     for k in s0:
         torch.testing.assert_close(s1[k], s0[k], rtol=1e-12, atol=1e-12, msg=lambda m: f"state {k}: {m}")
     assert "start rec__delay" in g0 and g1.keys() == g0.keys()
