@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import networkx as nx
+
 from snnspec.expr.diff import ZERO, add, div, mul, neg, rename, simplify, sub
 from snnspec.expr.nodes import Binary, Node, Num, Sym, Unary
 
@@ -57,8 +59,9 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
     deps: dict[str, set[str]] = {x: ({x} if x in unknown else set()) for x in inputs}
     for a in forward:
         deps[a.target] = set().union(*(deps.get(s.name, set()) for s in a.expr.symbols()))
-    unchanged = [x for x in starts if finals[starts.index(x)] == x]  # never written: before = after, an input
-    final_of = {f: x for f, x in zip(finals, starts) if f != x}
+    final = dict(zip(starts, finals))
+    unchanged = [x for x in starts if final[x] == x]  # never written: before = after, an input
+    final_of = {f: x for x, f in final.items() if f != x}
     known = set(unchanged)  # states whose value before the step is known: these, then each one inverted
     rec: dict[str, tuple[float, Node]] = {}
     pending = [x for x in starts if x not in known]
@@ -66,7 +69,7 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
         progress = False
         for x in list(pending):
             try:
-                a, b = _affine(Sym(0, finals[starts.index(x)]), x, expr, deps, final_of, known, top=True)
+                a, b = _affine(expr[final[x]], x, expr, deps, final_of, known)
             except _NotAffine:
                 continue
             if a == 0 or not math.isfinite(a):
@@ -80,7 +83,7 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
     # the states' inverses read each other (b: another state after the step, or before it once inverted); a cycle
     # couples them, and then the error growth is the coupled map's, not bounded by each |a|: refused
     reads = {x: {final_of.get(s.name, s.name) for s in b.symbols()} & set(rec) - {x} for x, (_, b) in rec.items()}
-    if _cyclic(reads):
+    if not nx.is_directed_acyclic_graph(nx.DiGraph([(x, y) for x, ys in reads.items() for y in ys])):
         return None
     # the program: the assignments the b's read (none depends on a start), then the inverses in the order found
     order = list(rec)
@@ -98,36 +101,17 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
     prog = prog[::-1]
     for x in order:
         a, b = rec[x]
-        f = finals[starts.index(x)]
-        diff_ = sub(Sym(0, f), b)  # times 1/a: a multiply in the loop, not a division
+        diff_ = sub(Sym(0, final[x]), b)  # times 1/a: a multiply in the loop, not a division
         value = simplify(diff_ if a == 1 else mul(diff_, Num(0, 1.0 / a)))
         prog.append(Assign(targets[x], rename(value, dict(targets))))  # an inverted start in b: its new value
-    outer = [x for x in inputs if x not in unknown] + unchanged + [finals[starts.index(x)] for x in order]
+    outer = [x for x in inputs if x not in unknown] + unchanged + [final[x] for x in order]
     gain = max([0.0] + [max(0.0, -math.log(abs(rec[x][0]))) for x in order])
-    return Inverse(order, [finals[starts.index(x)] for x in order], [targets[x] for x in order], outer, prog,
+    return Inverse(order, [final[x] for x in order], [targets[x] for x in order], outer, prog,
                    unchanged, gain)
 
 
-def _cyclic(reads: dict[str, set[str]]) -> bool:
-    """Whether the graph x -> reads[x] has a cycle."""
-    done: set[str] = set()
-
-    def visit(x: str, path: set[str]) -> bool:
-        if x in path:
-            return True
-        if x in done:
-            return False
-        path.add(x)
-        found = any(visit(y, path) for y in reads.get(x, ()))
-        path.discard(x)
-        done.add(x)
-        return found
-
-    return any(visit(x, set()) for x in reads)
-
-
 def _affine(n: Node, x: str, expr: dict[str, Node], deps: dict[str, set[str]], final_of: dict[str, str],
-            known: set[str], top: bool = False) -> tuple[float, Node]:
+            known: set[str]) -> tuple[float, Node]:
     """(a, b) with n = a·x + b; b reads no unknown start (other finals are leaves); raises _NotAffine."""
     if isinstance(n, Num):
         return 0.0, n
@@ -135,7 +119,7 @@ def _affine(n: Node, x: str, expr: dict[str, Node], deps: dict[str, set[str]], f
         name = n.name
         if name == x:
             return 1.0, ZERO
-        if name in final_of and not top:  # another state's value after the step: known in the backward walk
+        if name in final_of:  # another state's value after the step: known in the backward walk
             return 0.0, n
         d = deps.get(name, set())
         if not (d - known):  # an input, a known start, or a value that depends on none but known starts
