@@ -57,3 +57,25 @@ def test_add_prods_equals_the_sum_of_products_even_with_a_repeated_factor(factor
              for m in range(monomials)]
     plain = sum(m[0] * functools.reduce(operator.mul, m[1:]) for m in monos)
     torch.testing.assert_close(rt.add_prods(*monos), plain, rtol=1e-12, atol=1e-12)
+
+
+def test_narrow_linear_matches_nn_linear_and_gradcheck() -> None:
+    """The narrow-input Linear is nn.Linear with another weight-gradient layout: same values, same gradients."""
+    torch.manual_seed(0)
+    for n_in, lead in ((4, (7, 5)), (3, (11,)), (100, (6,))):  # 100 > NARROW_IN: nn.Linear's own path
+        ref = torch.nn.Linear(n_in, 9).double()
+        lin = rt.Linear(n_in, 9).double()
+        lin.load_state_dict(ref.state_dict())
+        x = torch.randn(*lead, n_in, dtype=torch.float64, requires_grad=True)
+        g = torch.randn(*lead, 9, dtype=torch.float64)
+        grads = []
+        for m in (ref, lin):
+            y = m(x)
+            grads.append(torch.autograd.grad(y, (x, m.weight, m.bias), g))
+            assert torch.allclose(y, ref(x))
+        for a, b in zip(*grads):
+            assert torch.allclose(a, b, atol=1e-12)
+    lin = rt.Linear(4, 3).double()
+    x = torch.randn(6, 4, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(rt._NarrowLinearFn.apply, (x, lin.weight, lin.bias))
+    assert torch.autograd.gradcheck(rt._NarrowLinearFn.apply, (x, lin.weight, None))

@@ -270,12 +270,47 @@ def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: torch.Generator, 
 
 
 # ---------------------------------------------------------------------------------------- modules
+NARROW_IN = 64  # Linear layers with at most this many inputs take their weight gradient as (X^T G)^T
+
+
+class _NarrowLinearFn(torch.autograd.Function):
+    """y = x W^T + b with the weight gradient computed as (x^T g)^T.
+
+    For a layer with few inputs over many rows (mu's 4 -> 256 on T*B = 7680 rows) MKL's ``g^T x`` (the
+    [out, rows] x [rows, in] product torch's own Linear backward forms) is 4x slower on this machine's CPU
+    than ``x^T g`` transposed: 1.7 vs 0.4 ms. The arithmetic is the same."""
+
+    @staticmethod
+    def forward(ctx: Any, x: Tensor, weight: Tensor, bias: Tensor | None) -> Tensor:
+        ctx.save_for_backward(x, weight)
+        ctx.has_bias = bias is not None
+        return nn.functional.linear(x, weight, bias)
+
+    @staticmethod
+    def backward(ctx: Any, g: Tensor):
+        x, weight = ctx.saved_tensors
+        g2, x2 = g.reshape(-1, g.shape[-1]), x.reshape(-1, x.shape[-1])
+        gx = g @ weight if ctx.needs_input_grad[0] else None
+        gw = (x2.t() @ g2).t() if ctx.needs_input_grad[1] else None
+        gb = g2.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
+        return gx, gw, gb
+
+
+class Linear(nn.Linear):
+    """``nn.Linear`` (same parameters, same state_dict) whose backward suits narrow inputs (``_NarrowLinearFn``)."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        if self.in_features > NARROW_IN or not torch.is_grad_enabled():
+            return super().forward(x)
+        return _NarrowLinearFn.apply(x, self.weight, self.bias)
+
+
 class MLP(nn.Module):
     def __init__(self, layers: list[list[int]], activation: str, output_activation: str, gen: torch.Generator) -> None:
         super().__init__()
         mods: list[nn.Module] = []
         for i, (a, b) in enumerate(layers):
-            lin = nn.Linear(a, b)
+            lin = Linear(a, b)
             with torch.no_grad():
                 bound = 1.0 / math.sqrt(a)
                 lin.weight.uniform_(-bound, bound, generator=gen)
@@ -295,13 +330,13 @@ class ConvHistory(nn.Module):
         super().__init__()
         act = ACTIVATIONS[meta["activation"]]
         (a, b) = meta["layers"][0]
-        self.embed = nn.Sequential(nn.Linear(a, b), act())
+        self.embed = nn.Sequential(Linear(a, b), act())
         convs: list[nn.Module] = []
         for c in meta["convs"]:
             convs += [nn.Conv1d(c["in"], c["out"], c["kernel"], c["stride"]), act()]
         self.convs = nn.Sequential(*convs)
         (a, b) = meta["layers"][-1]
-        self.head = nn.Sequential(nn.Linear(a, b), ACTIVATIONS[meta["output_activation"]]())
+        self.head = nn.Sequential(Linear(a, b), ACTIVATIONS[meta["output_activation"]]())
         with torch.no_grad():
             for p in self.parameters():
                 fan = p.shape[1] * (p.shape[2] if p.dim() == 3 else 1) if p.dim() > 1 else p.shape[0]
