@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,12 @@ EXAMPLES = ROOT / "examples"
 @pytest.fixture
 def root() -> Path:
     return ROOT
+
+
+def fuzz_examples(n: int) -> int:
+    """``n`` hypothesis examples, times ``SNNSPEC_FUZZ_SCALE`` (default 1) for a deeper search on demand:
+    ``SNNSPEC_FUZZ_SCALE=20 python -m pytest tests/test_fuzz_codegen.py --hypothesis-seed=7``."""
+    return max(1, round(n * float(os.environ.get("SNNSPEC_FUZZ_SCALE", "1"))))
 
 
 def network_specs() -> list[Path]:

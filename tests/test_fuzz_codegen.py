@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 torch = pytest.importorskip("torch")
 
 import snnspec  # noqa: E402
-from conftest import window_with_grads  # noqa: E402
+from conftest import fuzz_examples, window_with_grads  # noqa: E402
 
 SYMBOLS = ["v", "u", "I", "a", "b", "c"]
 
@@ -81,7 +81,7 @@ network:
 """
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(max_examples=fuzz_examples(25), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(spec=neuron_specs(), seed=st.integers(0, 1000))
 def test_window_adjoint_equals_stepwise_autograd(spec: str, seed: int, tmp_path_factory) -> None:
     path: Path = tmp_path_factory.mktemp("fuzz") / "fuzz.yaml"
@@ -201,7 +201,7 @@ rules:
 """
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(max_examples=fuzz_examples(20), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(spec=rule_specs(), seed=st.integers(0, 1000))
 def test_rule_adjoint_equals_plain_autograd(spec: str, seed: int, tmp_path_factory) -> None:
     """Random rules: the generated rule adjoint (with checkpointed segments) equals autograd of the plain step."""
@@ -232,7 +232,7 @@ def _native_used(model) -> bool:
     return bool(kernels) and all(k.lib() is not None for k in kernels)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(max_examples=fuzz_examples(25), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(spec=neuron_specs(), seed=st.integers(0, 1000), smooth=st.booleans())
 def test_native_window_equals_eager(spec: str, seed: int, smooth: bool, tmp_path_factory, monkeypatch) -> None:
     """The window loops as generated C (backends/torch/native.py) against the eager Torch loops: outputs,
@@ -329,7 +329,7 @@ def _two_plastic(spec: str, index: str, recurrent: bool | str = False) -> str:
 """
 
 
-@settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(max_examples=fuzz_examples(16), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data(), seed=st.integers(0, 1000), index=st.sampled_from(["pre", "post", "synapse"]), smooth=st.booleans(),
        T=st.sampled_from([1, 2, 5, 7]), segments=st.sampled_from(["reversed", "reversed", "one", "kept", "recomputed"]),
        recurrent=st.sampled_from([False, True, "plastic"]))

@@ -10,7 +10,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import network_specs
+from conftest import fuzz_examples, network_specs
 from snnspec.errors import SpecError
 from snnspec.ir.build import build_ir
 
@@ -46,7 +46,7 @@ def _check(path: Path) -> None:
         assert exc.diagnostics[0].message
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=fuzz_examples(150), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(name=st.sampled_from(sorted(DATA)), data=st.data())
 def test_structural_mutations(name: str, data: st.DataObject, tmp_path_factory) -> None:
     spec = copy.deepcopy(DATA[name])
@@ -73,7 +73,7 @@ def test_structural_mutations(name: str, data: st.DataObject, tmp_path_factory) 
     _check(out)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=fuzz_examples(150), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(name=st.sampled_from(sorted(TEXTS)), data=st.data())
 def test_text_mutations(name: str, data: st.DataObject, tmp_path_factory) -> None:
     text = TEXTS[name]
