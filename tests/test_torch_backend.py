@@ -520,7 +520,8 @@ def _group_kernel(model):
 
 
 def test_window_shapes_are_checked() -> None:
-    """An empty window, inputs of different T or B, or a state of another batch: a ValueError that says so."""
+    """An empty window, inputs of different T or B, a state of another batch, an input of another dtype or
+    device, an integer input or a NumPy array: an error that says so (shapes for every backend: test_io_checks)."""
     model = snnspec.load(SPECS / "sma.yaml")
     ok = {"obs": torch.randn(4, 3, 48), "privileged": torch.randn(4, 3, 4)}
     with pytest.raises(ValueError, match="empty window"):
@@ -531,26 +532,10 @@ def test_window_shapes_are_checked() -> None:
         model.run(ok, model.init_state(2))
     with pytest.raises(ValueError, match="input 'obs' is torch.float64 on cpu but the model is torch.float32"):
         model.run({**ok, "obs": ok["obs"].double()}, model.init_state(3))
-    with pytest.raises(ValueError, match=r"input 'obs' has shape \(4, 3, 47\); a window's inputs are \[T, B, 48\]"):
-        model.run({**ok, "obs": torch.randn(4, 3, 47)}, model.init_state(3))
-    with pytest.raises(ValueError, match=r"a window's inputs are \[T, B, 48\] \(run\(\) for a window, step\(\) for one step\)"):
-        model.run({k: v[0] for k, v in ok.items()}, model.init_state(3))
-    with pytest.raises(ValueError, match=r"a step's inputs are \[B, 48\] \(run\(\) for a window"):
-        model.step(ok, model.init_state(3))
     with pytest.raises(ValueError, match="input 'obs' is torch.int64; inputs are floating point"):
         model.run({**ok, "obs": ok["obs"].long()}, model.init_state(3))
     with pytest.raises(TypeError, match="input 'obs' is a ndarray; pass a tensor"):
         model.run({**ok, "obs": ok["obs"].numpy()}, model.init_state(3))
-    state = model.init_state(3)
-    with pytest.raises(KeyError, match=r"the state lacks \['h1__v'\]: make it with init_state\(3\)"):
-        model.run(ok, {k: v for k, v in state.items() if k != "h1__v"})
-    with pytest.raises(ValueError, match=r"the state holds 2 samples \('h1__v'\) but the inputs 3"):
-        model.run(ok, {**state, "h1__v": state["h1__v"][:2]})
-    with pytest.raises(ValueError, match=r"reset_rows wants done as a bool \[B\] mask of the state's B = \[3\] rows"):
-        model.reset_rows(state, torch.tensor([True, False]))
-    out, _ = model.run({**ok, "history": torch.randn(4, 3, 10, 60)}, state)  # inputs it does not read: ignored
-    assert out["action"].shape == (4, 3, 12)
-    assert model.reset_rows(state, [True, False, True])["h1__v"].shape == (3, 512)  # a list works as the mask
 
 
 def test_double_backward_raises_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:

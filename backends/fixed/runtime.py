@@ -16,6 +16,8 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from snnspec import io_checks
+
 M32 = 0xFFFFFFFF
 
 
@@ -298,6 +300,7 @@ class Runtime:
     def reset_rows(self, state: Mapping[str, np.ndarray], done: Any) -> dict[str, np.ndarray]:
         """Fresh state where ``done`` (bool ``[B]``); other rows untouched."""
         done = np.asarray(done, dtype=bool)
+        io_checks.check_done(done, state)
         fresh = self.init_state(done.shape[0])
         out = {}
         for k, v in state.items():
@@ -306,8 +309,13 @@ class Runtime:
         return out
 
     # -- running --------------------------------------------------------------------------------
-    def _checked_names(self, X: Mapping[str, Any], outputs: Iterable[str] | None) -> list[str]:
-        """The requested output names, after checking that every input is there and every output exists."""
+    def _checked_names(self, X: Mapping[str, Any], outputs: Iterable[str] | None, state: Mapping[str, Any] | None = None
+                       ) -> list[str]:
+        """The requested output names, after checking that every input is there with a step's shape, that the
+        state (when given) is this network's for the inputs' rows, and that every output exists."""
+        io_checks.check_inputs(self.META["inputs"], X, io_checks.STEP)
+        if state is not None:
+            io_checks.check_state((s["name"] for s in self.META["state"]), state, io_checks.step_size(self.META["inputs"], X))
         missing = set(self.META["inputs"]) - set(X)
         if missing:
             raise KeyError(f"missing inputs {sorted(missing)}; this network reads {list(self.META['inputs'])}")
@@ -322,7 +330,7 @@ class Runtime:
         """One step: ``inputs[name]`` is ``[B, ...]`` float; returns float outputs ``[B, size]`` and the state.
         ``outputs`` limits what is computed beyond the dynamics (e.g. not the critic)."""
         X = {k: np.asarray(v, dtype=np.float64) for k, v in inputs.items()}
-        names = self._checked_names(X, outputs)
+        names = self._checked_names(X, outputs, state)
         out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
         return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 
@@ -330,7 +338,7 @@ class Runtime:
             ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """A window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state."""
         need = list(self.output_names if outputs is None else outputs)
-        T = next(iter(inputs.values())).shape[0]
+        T = self._window_steps(inputs)
         st = dict(state)
         outs: dict[str, list[np.ndarray]] = {k: [] for k in need}
         for k in range(T):
@@ -338,6 +346,12 @@ class Runtime:
             for n in need:
                 outs[n].append(o[n])
         return {n: np.stack(v) for n, v in outs.items()}, st
+
+    def _window_steps(self, inputs: Mapping[str, Any]) -> int:
+        """T of a window, after checking its inputs' shapes (``[T, B, ...]``, one T and one B, T > 0)."""
+        X = {k: (v if hasattr(v, "shape") else np.asarray(v)) for k, v in inputs.items()}
+        io_checks.check_inputs(self.META["inputs"], X, io_checks.WINDOW)
+        return io_checks.window_size(self.META["inputs"], X)[0]
 
     def _step(self, P: dict[str, np.ndarray], X: dict[str, np.ndarray], st: dict[str, np.ndarray],
               ST: dict[str, list[int]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:  # pragma: no cover

@@ -22,6 +22,7 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 import torch
 
+from snnspec import io_checks
 from snnspec.backends.fixed import runtime as nprt
 from snnspec.backends.fixed.runtime import FixedOverflowError  # noqa: F401  (the same error as the NumPy target)
 
@@ -233,6 +234,7 @@ class Runtime(nprt.Runtime):
 
     def reset_rows(self, state: Mapping[str, torch.Tensor], done: Any) -> dict[str, torch.Tensor]:  # type: ignore[override]
         done = _t(done, torch.bool)
+        io_checks.check_done(done, state)
         fresh = self.init_state(done.shape[0])
         return {k: torch.where(done.reshape((-1,) + (1,) * (v.dim() - 1)), fresh[k], v) for k, v in state.items()}
 
@@ -240,14 +242,14 @@ class Runtime(nprt.Runtime):
     def step(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
         X = {k: _t(v, F64) for k, v in inputs.items()}
-        names = self._checked_names(X, outputs)
+        names = self._checked_names(X, outputs, state)
         out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
         return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 
     def run(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
             ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
         need = list(self.output_names if outputs is None else outputs)
-        T = next(iter(inputs.values())).shape[0]
+        T = self._window_steps(inputs)
         st = dict(state)
         outs: dict[str, list[torch.Tensor]] = {k: [] for k in need}
         for k in range(T):

@@ -16,6 +16,8 @@ import torch
 from torch import nn
 from torch.utils.checkpoint import checkpoint
 
+from snnspec import io_checks
+
 Tensor = torch.Tensor
 
 # ------------------------------------------------------------------------------------- surrogates
@@ -475,10 +477,7 @@ class Runtime(nn.Module):
     def reset_rows(self, state: Mapping[str, Tensor], done: Tensor) -> dict[str, Tensor]:
         """Reset the rows where ``done`` (bool ``[B]``) to the initial state; other rows are untouched."""
         done = torch.as_tensor(done, device=self.device)
-        batch = {v.shape[0] for v in state.values() if v.dim() > 0}
-        if done.dim() != 1 or batch != {done.shape[0]} or done.is_floating_point() and not bool(((done == 0) | (done == 1)).all()):
-            raise ValueError(f"reset_rows wants done as a bool [B] mask of the state's B = {sorted(batch)} rows; "
-                             f"got {tuple(done.shape)} {done.dtype}")
+        io_checks.check_done(done, state)
         fresh = self.init_state(done.shape[0])
         out = {}
         for k, v in state.items():
@@ -500,35 +499,14 @@ class Runtime(nn.Module):
     # -- running --------------------------------------------------------------------------------
     def _check_inputs(self, inputs: Mapping[str, Tensor], lead: tuple[str, ...]) -> None:
         """Raise a readable error unless every input the network reads is a float tensor ``[*lead, (history,) size]``."""
-        known = self.META["inputs"]
-        if not inputs:
-            raise ValueError(f"no inputs given; this network reads {list(known)}")
-        for k, v in inputs.items():  # inputs the network does not read are ignored (an env's whole dict may come)
-            meta = known.get(k)
-            if meta is None:
+        io_checks.check_inputs(self.META["inputs"], inputs, lead)
+        for k, v in inputs.items():
+            if k not in self.META["inputs"]:
                 continue
-            tail = (meta["size"],) if meta.get("history", 1) == 1 else (meta["history"], meta["size"])
-            want = "[" + ", ".join([*lead, *map(str, tail)]) + "]"
             if not isinstance(v, Tensor):
-                raise TypeError(f"input '{k}' is a {type(v).__name__}; pass a tensor {want}")
-            if v.dim() != len(lead) + len(tail) or tuple(v.shape[len(lead):]) != tail:
-                what = "a window's" if len(lead) == 2 else "a step's"
-                raise ValueError(f"input '{k}' has shape {tuple(v.shape)}; {what} inputs are {want}"
-                                 + (" (run() for a window, step() for one step)" if v.dim() == len(lead) + len(tail) + (1 if len(lead) == 1 else -1) else ""))
+                raise TypeError(f"input '{k}' is a {type(v).__name__}; pass a tensor (torch.as_tensor(x, dtype={self._dtype}))")
             if not v.is_floating_point():
                 raise ValueError(f"input '{k}' is {v.dtype}; inputs are floating point ({self._dtype}): pass it as .to({self._dtype})")
-
-    def _check_state(self, state: Mapping[str, Tensor], batch: int) -> None:
-        """Raise a readable error unless ``state`` has every state variable of this network, for ``batch`` rows."""
-        missing = [s["name"] for s in self.META["state"] if s["name"] not in state]
-        if missing:
-            raise KeyError(f"the state lacks {missing[:6]}{' ...' if len(missing) > 6 else ''}: make it with "
-                           f"init_state({batch}) of this network (a state is the dict that init_state/step/run return)")
-        rows = {k: v.shape[0] for k, v in state.items() if isinstance(v, Tensor) and v.dim() > 0}
-        wrong = {k: n for k, n in rows.items() if n != batch}
-        if wrong:
-            k, n = next(iter(wrong.items()))
-            raise ValueError(f"the state holds {n} samples ('{k}') but the inputs {batch}; make it with init_state({batch})")
 
     def run(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
             ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
@@ -539,20 +517,15 @@ class Runtime(nn.Module):
         unknown = need - set(self.output_names) - probes
         if unknown:
             raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names} and the populations {sorted(probes)}")
-        self._check_inputs(inputs, lead=("T", "B"))
-        shapes = {k: tuple(v.shape[:2]) for k, v in inputs.items()}
-        T, B = next(iter(shapes.values()))
-        if any(s != (T, B) for s in shapes.values()):
-            raise ValueError(f"the inputs of a window are [T, B, ...] with one T and one B; got {shapes}")
-        if T == 0:
-            raise ValueError(f"an empty window: the inputs have T = 0 steps ({shapes})")
+        self._check_inputs(inputs, io_checks.WINDOW)
+        T, B = io_checks.window_size(self.META["inputs"], inputs)
         dev = self.device
         for k, v in inputs.items():
             other_device = v.device.type != dev.type or (dev.index is not None and v.device.index not in (None, dev.index))
             if v.is_floating_point() and v.dtype != self._dtype or other_device:
                 raise ValueError(f"input '{k}' is {v.dtype} on {v.device} but the model is {self._dtype} on {self.device}: "
                                  f"pass it as .to({self._dtype}, '{self.device}') or load the model with dtype={v.dtype}")
-        self._check_state(state, B)
+        io_checks.check_state((v["name"] for v in self.META["state"]), state, B)
         inputs = _Inputs(inputs, self.META["inputs"])
         nodes = {self.META["outputs"].get(n, n) for n in need}
         out, st = self._run(self.tensors(), inputs, dict(state), T, nodes)
@@ -566,7 +539,7 @@ class Runtime(nn.Module):
     def step(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
         """One step: ``inputs[name]`` is ``[B, ...]``; returns outputs ``[B, size]`` and the new state."""
-        self._check_inputs(inputs, lead=("B",))
+        self._check_inputs(inputs, io_checks.STEP)
         out, st = self.run({k: v.unsqueeze(0) for k, v in inputs.items()}, state, outputs)
         return {k: v[0] for k, v in out.items()}, st
 
