@@ -79,3 +79,18 @@ def test_narrow_linear_matches_nn_linear_and_gradcheck() -> None:
     x = torch.randn(6, 4, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(rt._NarrowLinearFn.apply, (x, lin.weight, lin.bias))
     assert torch.autograd.gradcheck(rt._NarrowLinearFn.apply, (x, lin.weight, None))
+
+
+@settings(max_examples=200, deadline=None)
+@given(shapes=st.lists(st.lists(st.sampled_from([1, 2, 3]), max_size=4), min_size=1, max_size=4))
+def test_bshape_equals_torch_broadcast_shapes(shapes) -> None:
+    try:
+        want = tuple(torch.broadcast_shapes(*shapes))
+    except RuntimeError:
+        try:
+            rt._bshape(*shapes)
+        except RuntimeError as e:
+            assert "do not broadcast" in str(e)
+            return
+        raise AssertionError(f"{shapes} broadcast in _bshape but not in torch")
+    assert rt._bshape(*shapes) == want

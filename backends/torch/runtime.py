@@ -143,6 +143,23 @@ def sum_to(g: Tensor, shape: torch.Size) -> Tensor:
     return g.sum(dim=dims, keepdim=True) if dims else g
 
 
+def _bshape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
+    """The broadcast of ``shapes`` (``torch.broadcast_shapes`` without its symbolic-shape machinery: that costs
+    ≈ 50 µs a call, a sixth of an eager SMA window at B 64)."""
+    nd = max((len(s) for s in shapes), default=0)
+    out = [1] * nd
+    for s in shapes:
+        off = nd - len(s)
+        for i, n in enumerate(s):
+            if n != 1:
+                o = out[off + i]
+                if o == 1:
+                    out[off + i] = n
+                elif o != n:
+                    raise RuntimeError(f"shapes {[tuple(x) for x in shapes]} do not broadcast")
+    return tuple(out)
+
+
 def _split_factors(shape: torch.Size, factors: tuple[Any, ...]) -> tuple[float, list[Tensor], list[Tensor], list[int], int]:
     """(number, inner, outer, reduced dims) of a product summed to ``shape``: outer factors are constant along
     every summed dimension, so they can multiply the (small) sum instead of the (large) product."""
@@ -153,7 +170,7 @@ def _split_factors(shape: torch.Size, factors: tuple[Any, ...]) -> tuple[float, 
         else:
             num *= float(f)
     nd = max(len(shape), *(t.dim() for t in tensors))
-    full = (1,) * nd + tuple(torch.broadcast_shapes(*(t.shape for t in tensors)))
+    full = (1,) * nd + _bshape(*(t.shape for t in tensors))
     full = full[len(full) - nd:]
     target = (1,) * (nd - len(shape)) + tuple(shape)
     reduced = [d for d in range(nd) if target[d] == 1 and full[d] != 1]
@@ -172,7 +189,7 @@ def _product(ts: list[Tensor]) -> Tensor:
     ts = sorted(ts, key=lambda t: t.numel())
     acc = ts[0] * ts[1]
     for t in ts[2:]:
-        acc = acc.mul_(t) if torch.broadcast_shapes(acc.shape, t.shape) == acc.shape else acc * t
+        acc = acc.mul_(t) if _bshape(acc.shape, t.shape) == acc.shape else acc * t
     return acc
 
 
@@ -200,7 +217,7 @@ def acc_prod(acc: Tensor, sign: float, shape: torch.Size, *factors: Any) -> Tens
         big = inner[k_big]
         rest = inner[:k_big] + inner[k_big + 1:]  # by position: a factor may repeat
         small = rest[0] if len(rest) == 1 else _product(rest)
-        if torch.broadcast_shapes(big.shape, small.shape) == acc.shape:
+        if _bshape(big.shape, small.shape) == acc.shape:
             return torch.addcmul(acc, big, small, value=sign * num)
     return torch.add(acc, sum_prod(shape, *factors), alpha=sign)
 
@@ -231,7 +248,7 @@ def add_prods(*monomials: tuple[Any, ...]) -> Any:
             if num != 1.0:
                 acc, owned = (acc.mul_(num) if owned else acc * num), True
             continue
-        shape = torch.broadcast_shapes(acc.shape, big.shape, *(() if small is None else (small.shape,)))
+        shape = _bshape(acc.shape, big.shape, *(() if small is None else (small.shape,)))
         if owned and shape == acc.shape:
             acc = acc.add_(big, alpha=num) if small is None else acc.addcmul_(big, small, value=num)
         else:
