@@ -160,28 +160,36 @@ def _bshape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(out)
 
 
+_SPLITS: dict[tuple[Any, ...], tuple[tuple[bool, ...], list[int], int]] = {}  # shapes -> (outer?, reduced, nd)
+
+
 def _split_factors(shape: torch.Size, factors: tuple[Any, ...]) -> tuple[float, list[Tensor], list[Tensor], list[int], int]:
     """(number, inner, outer, reduced dims) of a product summed to ``shape``: outer factors are constant along
-    every summed dimension, so they can multiply the (small) sum instead of the (large) product."""
+    every summed dimension, so they can multiply the (small) sum instead of the (large) product. The split
+    depends on the shapes only and is memoised by them (an eager window asks the same dozen a step)."""
     num, tensors = 1.0, []
     for f in factors:
         if isinstance(f, Tensor):
             tensors.append(f)
         else:
             num *= float(f)
-    nd = max(len(shape), *(t.dim() for t in tensors))
-    full = (1,) * nd + _bshape(*(t.shape for t in tensors))
-    full = full[len(full) - nd:]
-    target = (1,) * (nd - len(shape)) + tuple(shape)
-    reduced = [d for d in range(nd) if target[d] == 1 and full[d] != 1]
-
-    def constant_along_reduced(t: Tensor) -> bool:
-        sz = (1,) * (nd - t.dim()) + tuple(t.shape)
-        return all(sz[d] == 1 for d in reduced)
-
-    outer = [t for t in tensors if reduced and constant_along_reduced(t)]
-    inner = [t for t in tensors if not (reduced and constant_along_reduced(t))]
-    return num, inner, outer, reduced, nd
+    key = (tuple(shape), *(t.shape for t in tensors))
+    split = _SPLITS.get(key)
+    if split is None:
+        nd = max(len(shape), *(t.dim() for t in tensors))
+        full = (1,) * nd + _bshape(*(t.shape for t in tensors))
+        full = full[len(full) - nd:]
+        target = (1,) * (nd - len(shape)) + tuple(shape)
+        reduced = [d for d in range(nd) if target[d] == 1 and full[d] != 1]
+        is_outer = tuple(bool(reduced) and all(((1,) * (nd - t.dim()) + tuple(t.shape))[d] == 1 for d in reduced)
+                         for t in tensors)
+        split = _SPLITS[key] = (is_outer, reduced, nd)
+        if len(_SPLITS) > 4096:  # shapes of many batch sizes: start afresh rather than grow without bound
+            _SPLITS.clear()
+    is_outer, reduced, nd = split
+    outer = [t for t, o in zip(tensors, is_outer) if o]
+    inner = [t for t, o in zip(tensors, is_outer) if not o]
+    return num, inner, outer, list(reduced), nd
 
 
 def _product(ts: list[Tensor]) -> Tensor:
