@@ -15,6 +15,7 @@ import argparse
 import json
 import resource
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -35,16 +36,19 @@ def main() -> None:
 
     import snnspec
 
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        sys.exit("--device cuda: torch sees no CUDA device")
     torch.set_num_threads(args.threads)
     model = snnspec.load(args.spec, device=args.device)
-    sizes = {name: meta["size"] * meta.get("history", 1) for name, meta in model.META["inputs"].items()}
+    sizes = {name: ((meta["size"],) if meta.get("history", 1) == 1 else (meta["history"], meta["size"]))
+             for name, meta in model.META["inputs"].items()}
     sync = torch.cuda.synchronize if args.device.startswith("cuda") else (lambda: None)
     print(f"{args.spec.name}, torch {torch.__version__}, {args.device}, {torch.get_num_threads()} threads")
     print(f"{'batch':>6s} {'median ms':>10s} {'p10':>8s} {'p90':>8s} {'faults/step':>12s}")
     rows = []
     g = torch.Generator().manual_seed(0)
     for B in args.batch:
-        x = {k: torch.randn(B, n, generator=g).to(args.device) for k, n in sizes.items()}
+        x = {k: torch.randn(B, *n, generator=g).to(args.device) for k, n in sizes.items()}
         done = torch.zeros(B, dtype=torch.bool, device=args.device)
         done[: max(1, B // 3)] = True
         state = model.init_state(B)
