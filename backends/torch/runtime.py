@@ -144,8 +144,8 @@ def sum_to(g: Tensor, shape: torch.Size) -> Tensor:
 
 
 def _bshape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
-    """The broadcast of ``shapes`` (``torch.broadcast_shapes`` without its symbolic-shape machinery: that costs
-    ≈ 50 µs a call, a sixth of an eager SMA window at B 64)."""
+    """The broadcast of ``shapes``: ``torch.broadcast_shapes`` without its symbolic-shape machinery, which made
+    an eager SMA window at B 8 (one thread) take 54 instead of 39 ms."""
     nd = max((len(s) for s in shapes), default=0)
     out = [1] * nd
     for s in shapes:
