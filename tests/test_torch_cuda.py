@@ -1,10 +1,9 @@
-"""The Torch backend on CUDA equals it on the CPU (skipped where torch sees no GPU; `benchmarks/cuda_check.sh`
-runs these with the CUDA benchmarks on a machine that has one). On CUDA the eager stepped loop runs (the C
-kernels are CPU only), so these check that path on the device against the CPU's C kernels."""
+"""The Torch backend on CUDA equals it on the CPU. On CUDA the eager stepped loop runs (the C kernels are CPU
+only), so each test runs twice: on ``cuda`` (skipped where torch sees no GPU; `benchmarks/cuda_check.sh` runs
+them with the CUDA benchmarks on a machine that has one) and on ``cpu-eager``, the same loop on the CPU
+(``SNNSPEC_NATIVE=0``) — everywhere, so the tests themselves and that path stay checked without a GPU."""
 
 from __future__ import annotations
-
-import os
 
 import pytest
 
@@ -12,10 +11,22 @@ import snnspec
 from conftest import SPECS
 
 torch = pytest.importorskip("torch")
-# SNNSPEC_TEST_DEVICE=cpu runs these on the CPU instead, the device side with SNNSPEC_NATIVE=0 (the eager loop
-# CUDA runs) against the C kernels: a dry run of the tests themselves
-DEVICE = os.environ.get("SNNSPEC_TEST_DEVICE", "cuda")
-pytestmark = pytest.mark.skipif(DEVICE == "cuda" and not torch.cuda.is_available(), reason="torch sees no CUDA device")
+
+
+@pytest.fixture(params=["cuda", "cpu-eager"])
+def device(request) -> str:
+    """Where the device side runs; the reference side, run first in each test, is the CPU with its C kernels."""
+    if request.param == "cuda" and not torch.cuda.is_available():
+        pytest.skip("torch sees no CUDA device")
+    return request.param
+
+
+def _on(device: str, monkeypatch: pytest.MonkeyPatch) -> str:
+    """The torch device of ``device``; from here on ``cpu-eager`` runs without the C kernels."""
+    if device == "cpu-eager":
+        monkeypatch.setenv("SNNSPEC_NATIVE", "0")
+        return "cpu"
+    return device
 
 PLASTIC = ["sma.yaml", "sma_plastic.yaml", "sma_estimator.yaml"]
 
@@ -46,27 +57,27 @@ def _window(spec: str, T: int = 12, B: int = 3, seed: int = 0):
 
 
 @pytest.mark.parametrize("spec", PLASTIC)
-def test_cuda_window_equals_cpu(spec: str, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_cuda_window_equals_cpu(spec: str, device: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Outputs, final states and every gradient (parameters, inputs, start states) of one window, float64."""
     model, X = _window(spec)
     start = model.init_state(3)
     out_c, st_c, gr_c = _with_grads(model, X, start)
-    model.to(DEVICE)
-    if DEVICE == "cpu":
-        monkeypatch.setenv("SNNSPEC_NATIVE", "0")
-    assert model.device.type == DEVICE and model.init_state(2)["h1__v"].device.type == DEVICE
-    out_g, st_g, gr_g = _with_grads(model, {k: v.to(DEVICE) for k, v in X.items()}, {k: v.to(DEVICE) for k, v in start.items()})
+    dev = _on(device, monkeypatch)
+    model.to(dev)
+    assert model.device.type == dev and model.init_state(2)["h1__v"].device.type == dev
+    out_g, st_g, gr_g = _with_grads(model, {k: v.to(dev) for k, v in X.items()}, {k: v.to(dev) for k, v in start.items()})
     for a, b, what in ((out_c, out_g, "output"), (st_c, st_g, "state"), (gr_c, gr_g, "gradient")):
         assert a.keys() == b.keys(), what
         for k in a:
             torch.testing.assert_close(b[k].cpu(), a[k], rtol=1e-7, atol=1e-9, msg=lambda m: f"{what} {k}: {m}")
 
 
-def test_cuda_step_equals_run_and_rows_reset() -> None:
+def test_cuda_step_equals_run_and_rows_reset(device: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Closed-loop steps equal the window; a reset row starts afresh while the others keep their state."""
     model, X = _window("sma.yaml", T=8)
-    model.to(DEVICE)
-    X = {k: v.to(DEVICE) for k, v in X.items()}
+    dev = _on(device, monkeypatch)
+    model.to(dev)
+    X = {k: v.to(dev) for k, v in X.items()}
     with torch.no_grad():
         out, st_run = model.run(X, model.init_state(3))
         st = model.init_state(3)
@@ -75,17 +86,18 @@ def test_cuda_step_equals_run_and_rows_reset() -> None:
             torch.testing.assert_close(o["action"], out["action"][k])
         for k in st:
             torch.testing.assert_close(st[k], st_run[k])
-        done = torch.tensor([False, True, False], device=DEVICE)
+        done = torch.tensor([False, True, False], device=dev)
         fresh = model.reset_rows(st, done)
         assert torch.equal(fresh["plastic__dW"][1], torch.zeros_like(fresh["plastic__dW"][1]))
         assert torch.equal(fresh["plastic__dW"][0], st["plastic__dW"][0])
 
 
-def test_cuda_float32_window_trains() -> None:
+def test_cuda_float32_window_trains(device: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """The default dtype on CUDA: forward + backward of a window with the trace penalty, finite gradients that
     reach the encoder mu through the plastic weights."""
-    model = snnspec.load(SPECS / "sma.yaml", device=DEVICE)
-    X = {"obs": torch.randn(30, 64, 48, device=DEVICE), "privileged": torch.randn(30, 64, 4, device=DEVICE)}
+    dev = _on(device, monkeypatch)
+    model = snnspec.load(SPECS / "sma.yaml", device=dev)
+    X = {"obs": torch.randn(30, 64, 48, device=dev), "privileged": torch.randn(30, 64, 4, device=dev)}
     out, st = model.run(X, model.init_state(64), outputs=("action",))
     loss = out["action"].pow(2).mean() + 1e-2 * model.trace_penalty(st)
     loss.backward()
