@@ -33,8 +33,8 @@ def check_inputs(known: Mapping[str, Mapping[str, Any]], inputs: Mapping[str, An
             raise TypeError(f"input '{name}' is a {type(value).__name__}; pass an array {want}")
         shape = tuple(shape)
         if len(shape) != len(lead) + len(tail) or shape[len(lead):] != tail:
-            other = len(lead) + len(tail) + (1 if lead == STEP else -1)
-            hint = " (run() for a window, step() for one step)" if len(shape) == other else ""
+            swapped = len(lead) + len(tail) + (1 if lead == STEP else -1)  # a window given to step(), or a step to run()
+            hint = " (run() for a window, step() for one step)" if len(shape) == swapped else ""
             what = "a window's" if lead == WINDOW else "a step's"
             raise ValueError(f"input '{name}' has shape {shape}; {what} inputs are {want}{hint}")
 

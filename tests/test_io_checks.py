@@ -20,13 +20,18 @@ TARGETS = {
 }
 
 
+def _random(target: str):
+    """``r(*shape)``: random inputs of the array type the target takes."""
+    if target == "fixed-numpy":
+        rng = np.random.default_rng(0)
+        return lambda *shape: rng.standard_normal(shape)
+    dtype = torch.float32 if target == "torch" else torch.float64
+    return lambda *shape: torch.randn(*shape, dtype=dtype)
+
+
 @pytest.fixture(scope="module", params=list(TARGETS))
 def target(request):
-    model = snnspec.load(SPECS / "sma.yaml", **TARGETS[request.param])
-    array = torch.randn if request.param == "torch" else (lambda *s: torch.randn(*s, dtype=torch.float64))
-    if request.param == "fixed-numpy":
-        array = np.random.default_rng(0).standard_normal
-    return request.param, model, (lambda *s: array(s) if request.param == "fixed-numpy" else array(*s))
+    return request.param, snnspec.load(SPECS / "sma.yaml", **TARGETS[request.param]), _random(request.param)
 
 
 def _raises(kind, text: str, fn) -> None:
