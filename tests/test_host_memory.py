@@ -18,6 +18,21 @@ def _run(code: str, **env: str) -> str:
     return out.stdout.strip()
 
 
+def _faults_script(count: int, elems: int) -> str:
+    """The head of a subprocess script: ``faults(n)`` counts the minor page faults of ``n`` window-like
+    rounds, each writing ``count`` tensors of ``elems`` floats and freeing them together."""
+    return f"""
+import resource, sys, torch
+from snnspec import host_memory as h
+def faults(n=10):
+    r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(n):
+        bufs = [torch.ones({elems}) for _ in range({count})]  # every page written
+        del bufs
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+"""
+
+
 def test_environment_switch(monkeypatch: pytest.MonkeyPatch) -> None:
     for off in ("0", "false", "No", "off"):
         monkeypatch.setenv("SNNSPEC_KEEP_FREED_MEMORY", off)
@@ -47,15 +62,7 @@ def test_switched_off_by_the_environment() -> None:
 def test_freed_blocks_are_reused_without_page_faults() -> None:
     """A window-like pattern (three 16 MiB tensors written, then freed together): with glibc's defaults the freed
     top of the heap is trimmed and every repeat faults its pages in again; with the thresholds raised it does not."""
-    code = """
-import resource, torch
-from snnspec import host_memory as h
-def faults(n=10):
-    r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(n):
-        bufs = [torch.ones(4 << 20) for _ in range(3)]  # 3 x 16 MiB, every page written
-        del bufs
-    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+    code = _faults_script(3, 4 << 20) + """
 faults(2)
 default = faults()
 ok = h.keep_freed_memory()
@@ -73,16 +80,8 @@ def test_blocks_above_the_mmap_ceiling_are_reused_too() -> None:
     """40 MiB tensors, above glibc's 32 MiB ceiling for the mmap threshold: mapped afresh on every allocation
     by default (a closed-loop step at batch 1024 paid 12,600 faults a step), reused from the heap once raised
     (as ``snnspec.load`` does, before the model's tensors exist)."""
-    code = """
-import resource, sys, torch
-from snnspec import host_memory as h
+    code = _faults_script(2, 10 << 20) + """
 ok = h.keep_freed_memory() if sys.argv[1] == "raised" else True
-def faults(n=10):
-    r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(n):
-        bufs = [torch.ones(10 << 20) for _ in range(2)]  # 2 x 40 MiB, every page written
-        del bufs
-    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
 faults(20)  # (the heap settles in a few rounds)
 print(ok, faults())
 """
