@@ -34,11 +34,32 @@ class ControlConfig:
 
 @dataclass
 class CommandConfig:
-    """Velocity commands, resampled uniformly at every episode start (m/s, m/s, rad/s)."""
+    """Velocity commands (vx m/s, vy m/s, yaw rate rad/s), legged_gym's handling (the paper is silent on it).
+
+    At each episode start and every ``resampling_time_s`` of it (0: held for the whole episode) a robot draws
+    vx, vy uniformly from their ranges; an xy command shorter than ``min_lin_vel`` is zeroed (standing still is
+    then a commanded task). With ``heading_command`` a target heading is drawn from ``heading`` (rad, world
+    frame) instead of a yaw rate, and every policy step the yaw-rate command is
+    ``clip(heading_gain * wrap(heading* - heading), ang_vel_yaw)``; without it the yaw rate is drawn from
+    ``ang_vel_yaw``. ``QuadrupedSim.set_commands`` overrides all of this per robot until its next reset.
+    """
 
     lin_vel_x: tuple[float, float] = (-1.0, 1.0)
     lin_vel_y: tuple[float, float] = (-1.0, 1.0)
     ang_vel_yaw: tuple[float, float] = (-1.0, 1.0)
+    heading: tuple[float, float] = (-3.14159265, 3.14159265)
+    heading_command: bool = True
+    heading_gain: float = 0.5
+    resampling_time_s: float = 10.0
+    min_lin_vel: float = 0.2
+
+    @classmethod
+    def fixed(cls, vx: float, vy: float = 0.0, yaw: float = 0.0) -> CommandConfig:
+        """One command for every robot for the whole episode (evaluations): no resampling, heading, zeroing."""
+        return cls(
+            lin_vel_x=(vx, vx), lin_vel_y=(vy, vy), ang_vel_yaw=(yaw, yaw), heading_command=False,
+            resampling_time_s=0.0, min_lin_vel=0.0,
+        )
 
 
 @dataclass
@@ -205,7 +226,10 @@ class EnvConfig:
             r: RangeConfig = getattr(self.randomization, name)
             if r.low > r.high:
                 raise ConfigError(f"randomization.{name}: low {r.low} > high {r.high}")
-        for name in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw"):
+        cm = self.commands
+        if cm.resampling_time_s < 0 or cm.min_lin_vel < 0 or cm.heading_gain < 0:
+            raise ConfigError("commands.resampling_time_s, min_lin_vel and heading_gain must be >= 0")
+        for name in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw", "heading"):
             lo, hi = getattr(self.commands, name)
             if lo > hi:
                 raise ConfigError(f"commands.{name}: low {lo} > high {hi}")

@@ -116,6 +116,11 @@ class QuadrupedSim:
         self.params = np.zeros((n, PRIVILEGED_DIM))
         self.priv = np.zeros((n, PRIVILEGED_DIM), dtype=np.float32)
         self.commands = np.zeros((n, 3))
+        self.heading_target = np.zeros(n)  # world-frame target heading (heading commands)
+        self.command_hold = np.zeros(n, dtype=bool)  # commands set by set_commands, kept until the next reset
+        self.terminated_once = np.zeros(n, dtype=bool)  # terminated at least once since its last reset
+        rs = cfg.commands.resampling_time_s
+        self._resample_steps = int(round(rs / self.dt)) if rs > 0 else 0
         self.actions = np.zeros((n, ACTION_DIM))
         self.last_dof_vel = np.zeros((n, NUM_JOINTS))
         self.air_time = np.zeros((n, len(LEGS)))
@@ -167,10 +172,9 @@ class QuadrupedSim:
             params[:, 3] = self.bank.quantise(params[:, 3])
         self._apply_params(ids, params)
 
-        cr = cfg.commands
-        lo = np.array([cr.lin_vel_x[0], cr.lin_vel_y[0], cr.ang_vel_yaw[0]])
-        hi = np.array([cr.lin_vel_x[1], cr.lin_vel_y[1], cr.ang_vel_yaw[1]])
-        self.commands[ids] = self._rng_cmd.uniform(lo, hi, size=(k, 3))
+        self.command_hold[ids] = False
+        self.terminated_once[ids] = False
+        self._resample_commands(ids)
 
         r, rng = cfg.reset, self._rng_reset
         s = np.tile(self._s0, (k, 1))
@@ -203,7 +207,45 @@ class QuadrupedSim:
         self.episode_step[ids] = 0
         self.episode_return[ids] = 0.0
         self.history[ids] = 0.0
+        self._update_heading_commands(ids)
         self.obs[ids] = self._observe(ids)
+
+    # ------------------------------------------------------------------ commands
+    def _resample_commands(self, ids: np.ndarray) -> None:
+        """New (vx, vy, yaw rate or target heading) for robots ``ids``; short xy commands zeroed (legged_gym)."""
+        cr = self.cfg.commands
+        yaw_range = cr.heading if cr.heading_command else cr.ang_vel_yaw
+        lo = np.array([cr.lin_vel_x[0], cr.lin_vel_y[0], yaw_range[0]])
+        hi = np.array([cr.lin_vel_x[1], cr.lin_vel_y[1], yaw_range[1]])
+        c = self._rng_cmd.uniform(lo, hi, size=(len(ids), 3))
+        c[:, :2] *= (np.linalg.norm(c[:, :2], axis=1) >= cr.min_lin_vel)[:, None]
+        if cr.heading_command:
+            self.heading_target[ids] = c[:, 2]
+            c[:, 2] = 0.0  # set from the heading error by _update_heading_commands
+        self.commands[ids] = c
+
+    def _update_heading_commands(self, ids: np.ndarray | None = None) -> None:
+        """Yaw-rate command = clip(gain * wrap(heading* - heading)) for heading-commanded robots not held."""
+        cr = self.cfg.commands
+        if not cr.heading_command:
+            return
+        ids = np.flatnonzero(~self.command_hold) if ids is None else ids[~self.command_hold[ids]]
+        if len(ids) == 0:
+            return
+        heading = obs_mod.heading(self.state[ids][:, self.layout.qpos][:, 3:7])
+        err = np.mod(self.heading_target[ids] - heading + np.pi, 2 * np.pi) - np.pi
+        self.commands[ids, 2] = np.clip(cr.heading_gain * err, cr.ang_vel_yaw[0], cr.ang_vel_yaw[1])
+
+    def set_commands(self, ids: np.ndarray, commands: np.ndarray) -> None:
+        """Set (vx, vy, yaw rate) for robots ``ids`` from now until their next reset (no resampling, no heading
+        control for them); the current observation's command fields are updated too."""
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        c = np.array(commands, dtype=np.float64).reshape(-1, 3)
+        c = np.broadcast_to(c, (len(ids), 3))
+        self.commands[ids] = c
+        self.command_hold[ids] = True
+        sl = obs_mod.field_slices()["commands"]
+        self.obs[ids, sl] = (c * obs_mod.scale_vector()[sl]).astype(np.float32)
 
     def set_parameters(self, ids: np.ndarray, params: np.ndarray) -> None:
         """Set exact (motor gain, Kp, Kd, friction) for robots ``ids`` until their next reset (evaluation grids)."""
@@ -239,6 +281,12 @@ class QuadrupedSim:
         gravity = obs_mod.projected_gravity(quat)
         dof_pos, dof_vel = qpos[:, 7:], qvel[:, 6:]
         torques = sensor[:, lay.torque]
+        self.episode_step += 1
+        if self._resample_steps:
+            due = (self.episode_step % self._resample_steps == 0) & ~self.command_hold
+            if due.any():
+                self._resample_commands(np.flatnonzero(due))
+        self._update_heading_commands()
         force = np.linalg.norm(sensor[:, lay.contact_force], axis=2)  # (N, 13)
 
         rc = cfg.rewards
@@ -252,12 +300,12 @@ class QuadrupedSim:
             first_contact=first_contact,
         )
         self.episode_return += total
-        self.episode_step += 1
 
         tc = cfg.termination
         terminated = (force[:, _TRUNK] > tc.trunk_contact_force) | (gravity[:, 2] > tc.flip_gravity_z)
         time_out = self.episode_step >= self.max_episode_steps
         truncated = time_out & ~terminated
+        self.terminated_once |= terminated
 
         hist = self.history
         hist[:, :-1] = hist[:, 1:]

@@ -9,6 +9,9 @@ rows already belong to the new episode, and ``info["final_obs"]``/``info["final_
 robot finished) hold the last observation of the finished episode in those rows. ``truncated`` flags
 time-outs (the trainer bootstraps on them), ``terminated`` trunk contacts and flips; never both.
 ``info["reward_terms"]`` maps each active reward term to its (N,) scaled contribution.
+``auto_reset=False`` (evaluations) leaves finished robots running where they are; ``env.terminated_once``
+flags the robots that terminated since their last reset. ``env.set_commands`` and ``env.set_parameters`` change
+chosen robots' command or (motor gain, Kp, Kd, friction) mid-episode, until their next reset.
 ``env.history`` is (N, history_len, 60): the last (observation, action) pairs, newest last; a pair is the
 observation a policy saw and the action it took from it; zeros before the episode's first step.
 """
@@ -34,9 +37,15 @@ class QuadrupedEnv:
     history_dim = HISTORY_DIM
 
     def __init__(
-        self, num_envs: int, cfg: EnvConfig | None = None, seed: int = 0, device: str | torch.device = "cpu"
+        self,
+        num_envs: int,
+        cfg: EnvConfig | None = None,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+        *,
+        auto_reset: bool = True,
     ) -> None:
-        self.sim = QuadrupedSim(num_envs, cfg, seed)
+        self.sim = QuadrupedSim(num_envs, cfg, seed, auto_reset=auto_reset)
         self.cfg = self.sim.cfg
         self.num_envs = num_envs
         self.device = torch.device(device)
@@ -83,11 +92,32 @@ class QuadrupedEnv:
         """(N, 4) raw (motor gain, Kp, Kd, friction) in physical units."""
         return self._t(self.sim.params.astype(np.float32))
 
+    @property
+    def commands(self) -> torch.Tensor:
+        """(N, 3) current (vx, vy, yaw rate) commands."""
+        return self._t(self.sim.commands.astype(np.float32))
+
+    @property
+    def terminated_once(self) -> torch.Tensor:
+        """(N,) bool: the robot terminated at least once since its last reset (for runs without auto-reset)."""
+        return self._t(self.sim.terminated_once.copy())
+
+    @property
+    def observations(self) -> torch.Tensor:
+        """(N, 48) the current observation (after any ``set_commands``)."""
+        return self._t(self.sim.obs.copy())
+
+    def set_commands(self, env_ids: torch.Tensor | np.ndarray, commands: torch.Tensor | np.ndarray) -> None:
+        """Set (vx, vy, yaw rate) for robots ``env_ids`` (one row, or one per robot) until their next reset."""
+        self.sim.set_commands(_np(env_ids), _np(commands))
+
     def set_parameters(self, env_ids: torch.Tensor | np.ndarray, params: torch.Tensor | np.ndarray) -> None:
         """Set exact (motor gain, Kp, Kd, friction) for robots ``env_ids`` until their next reset."""
-        ids = env_ids.cpu().numpy() if isinstance(env_ids, torch.Tensor) else np.asarray(env_ids)
-        p = params.cpu().numpy() if isinstance(params, torch.Tensor) else np.asarray(params)
-        self.sim.set_parameters(ids, p)
+        self.sim.set_parameters(_np(env_ids), _np(params))
 
     def close(self) -> None:
         self.sim.close()
+
+
+def _np(x: torch.Tensor | np.ndarray) -> np.ndarray:
+    return x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)

@@ -32,6 +32,12 @@ OBS_DIM: int = sum(size for _, size, _ in OBS_FIELDS)
 ACTION_DIM = 12
 
 
+def heading(quat: np.ndarray) -> np.ndarray:
+    """Yaw of the trunk's x axis in the world frame, atan2 of its world xy components (quat: w, x, y, z)."""
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    return np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+
+
 def field_slices() -> dict[str, slice]:
     """Slice of each named field in the observation vector."""
     out, i = {}, 0

@@ -1,0 +1,209 @@
+"""Is the quadruped learnable straight ahead? rsl_rl's MLP PPO on the env until it walks a forward command.
+
+    pip install rsl-rl-lib          # or: pip install -e '.[rl]'
+    python benchmarks/env_learnable.py                          # 1,024 robots, 30 minutes at most
+    python benchmarks/env_learnable.py --max-samples 8e6 --keep-going --save policies/mlp_a1_walk.pt
+
+The learner is rsl_rl's ``OnPolicyRunner`` with the legged_gym A1 setting: MLP actor and critic 512-256-128 ELU
+with observation normalisation, PPO lr 1e-3 adaptive (desired KL 0.01), 24 steps per robot, 5 epochs x 4
+minibatches, entropy 0.01, clip 0.2, gamma 0.99, lambda 0.95, grad norm 1.0; actor: the 48-dim observation,
+critic: observation + privileged. The env is ``RslRlVecEnv`` over ``QuadrupedEnv(cfg=EnvConfig())`` unless
+``--set`` overrides a field (``--set commands.heading_command=false``: dotted EnvConfig keys, YAML values).
+
+Walk test every ``--eval-every`` iterations: 64 robots on another seed, command fixed to (0.5, 0, 0) for the
+whole 10-s episode, no auto-reset, the deterministic policy, default sensor noise and reset perturbation; the
+score is the mean trunk-frame forward velocity over the last 6 s. "Walks" = >= 0.35 m/s and no robot
+terminated. Without ``--keep-going`` the run stops at its first walk. Prints one JSON line at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from snnspec.sim.config import CommandConfig, EnvConfig
+from snnspec.sim.env import QuadrupedEnv
+from snnspec.sim.observations import quat_rotate_inverse
+from snnspec.sim.rsl_rl_env import RslRlVecEnv
+
+
+def train_cfg(args: argparse.Namespace) -> dict:
+    mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": True}
+    return {
+        "num_steps_per_env": 24,
+        "save_interval": 10**9,
+        "obs_groups": dict(RslRlVecEnv.OBS_GROUPS),
+        "actor": {
+            "class_name": "MLPModel", **mlp,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar"},
+        },
+        "critic": {"class_name": "MLPModel", **mlp},
+        "algorithm": {
+            "class_name": "PPO", "num_learning_epochs": 5, "num_mini_batches": 4, "clip_param": 0.2,
+            "gamma": 0.99, "lam": 0.95, "value_loss_coef": 1.0, "entropy_coef": 0.01, "learning_rate": 1e-3,
+            "max_grad_norm": 1.0, "use_clipped_value_loss": True, "schedule": "adaptive", "desired_kl": 0.01,
+        },
+        "multi_gpu": None,
+        "check_for_nan": True,
+    }
+
+
+def env_config(overrides: list[str]) -> EnvConfig:
+    """EnvConfig() with dotted ``key=value`` overrides (values parsed as YAML)."""
+    data: dict = {}
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = yaml.safe_load(raw)
+    return EnvConfig.from_dict(data)
+
+
+def walk_test(policy: torch.nn.Module, base: EnvConfig, seed: int, robots: int = 64, seconds: float = 10.0,
+              last: float = 6.0, command: float = 0.5) -> dict:
+    """Mean trunk-frame forward velocity over the last ``last`` s at a fixed forward command, no auto-reset;
+    ``falls`` = robots that terminated at least once."""
+    cfg = EnvConfig.from_dict({**base.to_dict(), "commands": CommandConfig.fixed(command).__dict__})
+    env = QuadrupedEnv(robots, cfg, seed=seed, auto_reset=False)
+    obs, priv = env.reset()
+    steps = int(round(seconds / env.dt))
+    tail = int(round(last / env.dt))
+    vx = []
+    with torch.inference_mode():
+        for t in range(steps):
+            obs, priv, *_ = env.step(policy({"policy": obs, "privileged": priv}))
+            if t >= steps - tail:
+                vx.append(trunk_velocity(env)[:, 0])
+    falls = int(env.terminated_once.sum())
+    env.close()
+    return {"vx": round(float(np.mean(vx)), 4), "falls": falls}
+
+
+def trunk_velocity(env: QuadrupedEnv) -> np.ndarray:
+    """(N, 3) noise-free trunk-frame linear velocity."""
+    qpos, qvel = env.sim.qpos, env.sim.qvel
+    return quat_rotate_inverse(qpos[:, 3:7], qvel[:, 0:3])
+
+
+class StepTimer:
+    """Wraps ``RslRlVecEnv.step`` to split an iteration into collection (env) and the rest."""
+
+    def __init__(self, venv: RslRlVecEnv) -> None:
+        self.seconds = 0.0
+        self.reward = 0.0
+        self.steps = 0
+        inner = venv.step
+
+        def step(actions: torch.Tensor):  # type: ignore[no-untyped-def]
+            t = time.perf_counter()
+            out = inner(actions)
+            self.seconds += time.perf_counter() - t
+            self.reward += float(out[1].mean())
+            self.steps += 1
+            return out
+
+        venv.step = step  # type: ignore[method-assign]
+
+
+class TeeLog:
+    def __init__(self, path: Path | None) -> None:
+        self.f = open(path, "a") if path else None
+
+    def __call__(self, rec: dict) -> None:
+        line = json.dumps(rec)
+        print(line, file=sys.stderr, flush=True)
+        if self.f:
+            self.f.write(line + "\n")
+            self.f.flush()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--num-envs", type=int, default=1024)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--eval-seed", type=int, default=12345)
+    ap.add_argument("--eval-every", type=int, default=10, help="iterations between walk tests")
+    ap.add_argument("--max-minutes", type=float, default=30.0)
+    ap.add_argument("--max-samples", type=float, default=float("inf"))
+    ap.add_argument("--keep-going", action="store_true", help="do not stop at the first walk")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
+    ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+
+    from rsl_rl.runners import OnPolicyRunner
+
+    cfg = env_config(args.overrides)
+    cfg.nthread = args.threads
+    venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
+    log_dir = tempfile.mkdtemp(prefix="env_learnable_")
+    runner = OnPolicyRunner(venv, train_cfg(args), log_dir=None, device="cpu")
+    timer = StepTimer(venv)
+    log = TeeLog(args.log)
+    per_iter = args.num_envs * 24
+    curve: list[dict] = []
+    first_walk = None
+    t0 = time.perf_counter()
+    collect_s: list[float] = []
+    update_s: list[float] = []
+    it = 0
+    while True:
+        a = time.perf_counter()
+        env_s0 = timer.seconds
+        runner.learn(1, init_at_random_ep_len=(it == 0))
+        total = time.perf_counter() - a
+        it += 1
+        collect_s.append(timer.seconds - env_s0)
+        update_s.append(total - collect_s[-1])
+        samples = it * per_iter
+        minutes = (time.perf_counter() - t0) / 60
+        if it % args.eval_every == 0:
+            res = walk_test(runner.get_inference_policy(), cfg, args.eval_seed)
+            runner.alg.train_mode()
+            walks = res["vx"] >= 0.35 and res["falls"] == 0
+            rec = {"iteration": it, "samples": samples, "minutes": round(minutes, 2), **res, "walks": walks,
+                   "reward_per_step": round(timer.reward / max(timer.steps, 1), 5)}
+            timer.reward, timer.steps = 0.0, 0
+            curve.append(rec)
+            log(rec)
+            if walks and first_walk is None:
+                first_walk = rec
+                if not args.keep_going:
+                    break
+        if minutes >= args.max_minutes or samples >= args.max_samples:
+            break
+    if args.save:
+        args.save.parent.mkdir(parents=True, exist_ok=True)
+        runner.save(str(args.save))
+    stays = first_walk is not None and all(r["walks"] for r in curve if r["iteration"] >= first_walk["iteration"])
+    print(json.dumps({
+        "walks": first_walk is not None,
+        "samples_to_walk": first_walk["samples"] if first_walk else None,
+        "minutes_to_walk": first_walk["minutes"] if first_walk else None,
+        "stays_walking": stays,
+        "iterations": it, "samples": it * per_iter, "minutes": round((time.perf_counter() - t0) / 60, 2),
+        "env_s_per_iteration": round(float(np.median(collect_s)), 3),
+        "rest_s_per_iteration": round(float(np.median(update_s)), 3),
+        "curve": [[r["samples"], round(r["vx"], 3), r["falls"]] for r in curve],
+        "num_envs": args.num_envs, "overrides": args.overrides, "log_dir": log_dir,
+    }))
+    venv.close()
+
+
+if __name__ == "__main__":
+    main()
