@@ -72,23 +72,60 @@ def env_config(overrides: list[str]) -> EnvConfig:
 
 
 def walk_test(policy: torch.nn.Module, base: EnvConfig, seed: int, robots: int = 64, seconds: float = 10.0,
-              last: float = 6.0, command: float = 0.5) -> dict:
-    """Mean trunk-frame forward velocity over the last ``last`` s at a fixed forward command, no auto-reset;
-    ``falls`` = robots that terminated at least once."""
-    cfg = EnvConfig.from_dict({**base.to_dict(), "commands": CommandConfig.fixed(command).__dict__})
+              last: float = 6.0, command: tuple[float, float, float] = (0.5, 0.0, 0.0),
+              terms: bool = False, **env_overrides: dict) -> dict:
+    """Mean trunk-frame velocity over the last ``last`` s at a fixed command, no auto-reset; ``falls`` = robots
+    that terminated at least once. ``terms``: also the mean of every reward term per step (unscaled by 1/dt)."""
+    data = {**base.to_dict(), "commands": CommandConfig.fixed(*command).__dict__}
+    for key, value in env_overrides.items():
+        data[key] = {**data[key], **value}
+    cfg = EnvConfig.from_dict(data)
     env = QuadrupedEnv(robots, cfg, seed=seed, auto_reset=False)
     obs, priv = env.reset()
     steps = int(round(seconds / env.dt))
     tail = int(round(last / env.dt))
-    vx = []
+    vel, sums = [], {}
     with torch.inference_mode():
         for t in range(steps):
-            obs, priv, *_ = env.step(policy({"policy": obs, "privileged": priv}))
+            obs, priv, reward, _, _, info = env.step(policy({"policy": obs, "privileged": priv}))
             if t >= steps - tail:
-                vx.append(trunk_velocity(env)[:, 0])
+                vel.append(trunk_velocity(env))
+                for k, v in {"total": reward, **info["reward_terms"]}.items():
+                    sums[k] = sums.get(k, 0.0) + float(v.mean()) / tail
     falls = int(env.terminated_once.sum())
     env.close()
-    return {"vx": round(float(np.mean(vx)), 4), "falls": falls}
+    v = np.mean(vel, axis=(0, 1))
+    out = {"vx": round(float(v[0]), 4), "falls": falls}
+    if terms:
+        out.update(vy=round(float(v[1]), 4), terms={k: round(x, 5) for k, x in sums.items()})
+    return out
+
+
+PROBES: dict[str, dict] = {
+    "forward_0.25": {"command": (0.25, 0.0, 0.0)},
+    "forward_0.5": {"command": (0.5, 0.0, 0.0)},
+    "forward_1.0": {"command": (1.0, 0.0, 0.0)},
+    "forward_0.5_vy_0.2": {"command": (0.5, 0.2, 0.0)},
+    "backward_0.5": {"command": (-0.5, 0.0, 0.0)},
+    "forward_0.5_no_noise": {"command": (0.5, 0.0, 0.0), "noise": {"enabled": False}},
+    "forward_0.5_exact_stand": {
+        "command": (0.5, 0.0, 0.0), "reset": {"joint_pos_scale": [1.0, 1.0], "base_lin_vel": 0.0, "base_ang_vel": 0.0},
+    },
+    "stand_0": {"command": (0.0, 0.0, 0.0)},
+}
+
+
+def probe(path: Path, cfg: EnvConfig, seed: int) -> None:
+    """Walk tests of a saved actor under the PROBES variations, one JSON line each."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    venv = RslRlVecEnv(8, cfg, seed=seed)
+    runner = OnPolicyRunner(venv, train_cfg(None), log_dir=None, device="cpu")
+    runner.load(str(path))
+    policy = runner.get_inference_policy()
+    for name, kw in PROBES.items():
+        print(json.dumps({"probe": name, **walk_test(policy, cfg, seed, terms=True, **kw)}), flush=True)
+    venv.close()
 
 
 def trunk_velocity(env: QuadrupedEnv) -> np.ndarray:
@@ -117,6 +154,13 @@ class StepTimer:
         venv.step = step  # type: ignore[method-assign]
 
 
+def save_atomically(runner: object, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    runner.save(str(tmp))  # type: ignore[attr-defined]
+    tmp.replace(path)
+
+
 class TeeLog:
     def __init__(self, path: Path | None) -> None:
         self.f = open(path, "a") if path else None
@@ -142,6 +186,8 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
     ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
+    ap.add_argument("--probe", type=Path, default=None, metavar="CKPT",
+                    help="no training: walk tests of a saved actor at several commands, noise and reset settings")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -150,6 +196,9 @@ def main() -> None:
 
     cfg = env_config(args.overrides)
     cfg.nthread = args.threads
+    if args.probe:
+        probe(args.probe, cfg, args.eval_seed)
+        return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
     log_dir = tempfile.mkdtemp(prefix="env_learnable_")
     runner = OnPolicyRunner(venv, train_cfg(args), log_dir=None, device="cpu")
@@ -181,6 +230,8 @@ def main() -> None:
             timer.reward, timer.steps = 0.0, 0
             curve.append(rec)
             log(rec)
+            if args.save:
+                save_atomically(runner, args.save)
             if walks and first_walk is None:
                 first_walk = rec
                 if not args.keep_going:
@@ -188,8 +239,7 @@ def main() -> None:
         if minutes >= args.max_minutes or samples >= args.max_samples:
             break
     if args.save:
-        args.save.parent.mkdir(parents=True, exist_ok=True)
-        runner.save(str(args.save))
+        save_atomically(runner, args.save)
     stays = first_walk is not None and all(r["walks"] for r in curve if r["iteration"] >= first_walk["iteration"])
     print(json.dumps({
         "walks": first_walk is not None,

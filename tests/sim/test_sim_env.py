@@ -39,6 +39,32 @@ def test_standing_keyframe_holds_height() -> None:
     env.close()
 
 
+def test_standing_feet_do_not_creep() -> None:
+    """Loaded feet hold their place (elliptic cone, impratio 100): < 1 mm of drift in 2 s at zero action.
+    MuJoCo's default pyramidal cone with impratio 1 let them creep outwards ~8 mm/s (docs/sim.md)."""
+    import mujoco
+
+    env = QuadrupedEnv(1, quiet_config(), seed=0)
+    env.reset()
+    sim = env.sim
+    m = sim.base_model
+    d = mujoco.MjData(m)
+
+    def feet() -> np.ndarray:
+        mujoco.mj_setState(m, d, sim.state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_kinematics(m, d)
+        return np.array([d.geom(f"{leg}_foot").xpos[:2] for leg in ("FL", "FR", "RL", "RR")])
+
+    for _ in range(10):
+        env.step(torch.zeros(1, 12))
+    start = feet()
+    for _ in range(int(2.0 / env.dt)):
+        env.step(torch.zeros(1, 12))
+    drift = np.linalg.norm(feet() - start, axis=1)
+    assert drift.max() < 1e-3, drift
+    env.close()
+
+
 def test_step_shapes_and_dtypes() -> None:
     env = QuadrupedEnv(3, EnvConfig(), seed=0)
     obs, priv = env.reset()

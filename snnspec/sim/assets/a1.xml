@@ -19,7 +19,7 @@
 -->
 <mujoco model="a1_snnspec">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.005" integrator="Euler"/>
+  <option timestep="0.005" integrator="Euler" cone="elliptic" impratio="100"/>
   
   <visual>
     <global offwidth="640" offheight="480"/>
@@ -200,6 +200,6 @@
   </sensor>
 
   <keyframe>
-    <key name="stand" qpos="0.00000 0.00000 0.24866 0.99997 -0.00164 0.00717 0.00067 0.26531 0.76924 -1.73486 -0.26301 0.77121 -1.72922 0.25468 1.05113 -1.66824 -0.25039 1.04987 -1.66328"/>
+    <key name="stand" qpos="0.00000 0.00000 0.26753 1.00000 -0.00180 -0.00125 0.00043 0.11311 0.79399 -1.72387 -0.11127 0.79204 -1.71789 0.11202 1.00826 -1.71624 -0.10780 1.00647 -1.71175"/>
   </keyframe>
 </mujoco>
