@@ -12,11 +12,13 @@ mean yaw and forward-velocity commands). ``episode_length_buf`` reads and writes
 step counter, so rsl_rl's ``init_at_random_ep_len`` staggers the robots' time-outs as in legged_gym.
 
 The adapter duck-types rsl_rl's ``VecEnv`` (no import of rsl_rl); it needs ``tensordict``, which rsl-rl-lib
-depends on (``pip install rsl-rl-lib``).
+depends on (``pip install rsl-rl-lib``). ``load_actor(path)`` rebuilds a saved rsl_rl MLP actor as a plain
+torch module (observation (N, 48) -> deterministic action mean (N, 12)), with neither rsl_rl nor tensordict.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,6 +26,46 @@ import torch
 
 from snnspec.sim.config import EnvConfig
 from snnspec.sim.env import QuadrupedEnv
+
+
+class MLPActor(torch.nn.Module):
+    """An rsl_rl ``MLPModel`` actor without rsl_rl: a = MLP((o - mean) / (std + eps)), ELU between layers."""
+
+    def __init__(self, state: dict[str, torch.Tensor], eps: float = 1e-2) -> None:
+        super().__init__()
+        weights = sorted(
+            (k for k in state if k.startswith("mlp.") and k.endswith(".weight")), key=lambda k: int(k.split(".")[1])
+        )
+        if not weights:
+            raise ValueError("not an rsl_rl MLP actor state (no mlp.<i>.weight entries)")
+        layers: list[torch.nn.Module] = []
+        for i, key in enumerate(weights):
+            w = state[key]
+            lin = torch.nn.Linear(w.shape[1], w.shape[0])
+            lin.weight.data.copy_(w)
+            lin.bias.data.copy_(state[key[: -len("weight")] + "bias"])
+            layers.append(lin)
+            if i < len(weights) - 1:
+                layers.append(torch.nn.ELU())
+        self.mlp = torch.nn.Sequential(*layers)
+        n_in = state[weights[0]].shape[1]
+        self.register_buffer("mean", state.get("obs_normalizer._mean", torch.zeros(1, n_in)).reshape(1, n_in).clone())
+        self.register_buffer("std", state.get("obs_normalizer._std", torch.ones(1, n_in)).reshape(1, n_in).clone())
+        self.eps = eps if "obs_normalizer._std" in state else 0.0
+
+    def forward(self, obs: torch.Tensor | dict[str, torch.Tensor]) -> torch.Tensor:
+        if not isinstance(obs, torch.Tensor):
+            obs = obs["policy"]
+        return self.mlp((obs - self.mean) / (self.std + self.eps))
+
+
+def load_actor(path: str | Path) -> MLPActor:
+    """The deterministic actor of an rsl_rl checkpoint (``runner.save``) as a torch module, in eval mode."""
+    ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
+    state = ckpt.get("actor_state_dict", ckpt) if isinstance(ckpt, dict) else None
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: not an rsl_rl checkpoint (no actor_state_dict)")
+    return MLPActor(state).eval()
 
 
 def _tensordict() -> Any:

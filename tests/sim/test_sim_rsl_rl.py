@@ -9,7 +9,7 @@ import torch
 pytest.importorskip("tensordict")
 
 from snnspec.sim.config import EnvConfig  # noqa: E402
-from snnspec.sim.rsl_rl_env import RslRlVecEnv  # noqa: E402
+from snnspec.sim.rsl_rl_env import RslRlVecEnv, load_actor  # noqa: E402
 
 
 def test_observation_groups_and_step() -> None:
@@ -36,7 +36,7 @@ def test_episode_length_buf_drives_time_outs() -> None:
     env.close()
 
 
-def test_on_policy_runner_trains_on_the_adapter() -> None:
+def test_on_policy_runner_trains_on_the_adapter(tmp_path) -> None:
     runners = pytest.importorskip("rsl_rl.runners")
     env = RslRlVecEnv(8, EnvConfig(), seed=0)
     mlp = {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True}
@@ -56,4 +56,15 @@ def test_on_policy_runner_trains_on_the_adapter() -> None:
     policy = runner.get_inference_policy()
     act = policy(env.get_observations())
     assert act.shape == (8, 12) and torch.isfinite(act).all()
+    # the saved actor loads without rsl_rl and acts identically
+    runner.save(str(tmp_path / "model.pt"))
+    actor = load_actor(tmp_path / "model.pt")
+    obs = env.get_observations()
+    torch.testing.assert_close(actor(obs["policy"]), policy(obs), rtol=0, atol=0)
     env.close()
+
+
+def test_load_actor_rejects_other_files(tmp_path) -> None:
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "x.pt")
+    with pytest.raises(ValueError, match="rsl_rl"):
+        load_actor(tmp_path / "x.pt")
