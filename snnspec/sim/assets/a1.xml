@@ -16,6 +16,9 @@
 
   Contacts: robot geoms have contype 1 / conaffinity 0 and the ground contype 0 / conaffinity 1, so the
   robot collides with the ground only (no self-collision, as legged_gym's A1 config).
+  Elliptic friction cones with impratio 100 (as Menagerie's Unitree models): with MuJoCo's defaults loaded feet
+  creep (8 mm/s outwards while standing still).  Passive joint dynamics as Menagerie's A1: damping 2 N m s/rad
+  (abduction 1), friction loss 0.2 N m, armature 0.01, in addition to the PD actuators.  docs/sim.md measures both.
 -->
 <mujoco model="a1_snnspec">
   <compiler angle="radian" autolimits="true"/>
@@ -27,10 +30,10 @@
   </visual>
 
   <default>
-    <joint damping="0" armature="0.01" frictionloss="0" actuatorfrcrange="-33.5 33.5"/>
+    <joint damping="2" armature="0.01" frictionloss="0.2" actuatorfrcrange="-33.5 33.5"/>
     <general ctrllimited="false" forcelimited="false"/>
     <default class="hip">
-      <joint axis="1 0 0" range="-0.802851 0.802851"/>
+      <joint axis="1 0 0" damping="1" range="-0.802851 0.802851"/>
     </default>
     <default class="thigh">
       <joint axis="0 1 0" range="-1.0472 4.18879"/>
@@ -200,6 +203,6 @@
   </sensor>
 
   <keyframe>
-    <key name="stand" qpos="0.00000 0.00000 0.26753 1.00000 -0.00180 -0.00125 0.00043 0.11311 0.79399 -1.72387 -0.11127 0.79204 -1.71789 0.11202 1.00826 -1.71624 -0.10780 1.00647 -1.71175"/>
+    <key name="stand" qpos="0.00000 0.00000 0.26750 1.00000 -0.00182 -0.00194 0.00049 0.11363 0.79736 -1.72242 -0.11171 0.79549 -1.71640 0.11231 1.00721 -1.71892 -0.10813 1.00548 -1.71425"/>
   </keyframe>
 </mujoco>
