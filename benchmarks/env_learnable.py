@@ -35,7 +35,7 @@ from snnspec.sim.observations import quat_rotate_inverse
 from snnspec.sim.rsl_rl_env import RslRlVecEnv
 
 
-def train_cfg(args: argparse.Namespace) -> dict:
+def train_cfg() -> dict:
     mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": True}
     return {
         "num_steps_per_env": 24,
@@ -120,7 +120,7 @@ def probe(path: Path, cfg: EnvConfig, seed: int) -> None:
     from rsl_rl.runners import OnPolicyRunner
 
     venv = RslRlVecEnv(8, cfg, seed=seed)
-    runner = OnPolicyRunner(venv, train_cfg(None), log_dir=None, device="cpu")
+    runner = OnPolicyRunner(venv, train_cfg(), log_dir=None, device="cpu")
     runner.load(str(path))
     policy = runner.get_inference_policy()
     for name, kw in PROBES.items():
@@ -201,7 +201,7 @@ def main() -> None:
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
     log_dir = tempfile.mkdtemp(prefix="env_learnable_")
-    runner = OnPolicyRunner(venv, train_cfg(args), log_dir=None, device="cpu")
+    runner = OnPolicyRunner(venv, train_cfg(), log_dir=None, device="cpu")
     timer = StepTimer(venv)
     log = TeeLog(args.log)
     per_iter = args.num_envs * 24
