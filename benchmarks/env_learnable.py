@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -200,7 +199,6 @@ def main() -> None:
         probe(args.probe, cfg, args.eval_seed)
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
-    log_dir = tempfile.mkdtemp(prefix="env_learnable_")
     runner = OnPolicyRunner(venv, train_cfg(), log_dir=None, device="cpu")
     timer = StepTimer(venv)
     log = TeeLog(args.log)
@@ -250,7 +248,7 @@ def main() -> None:
         "env_s_per_iteration": round(float(np.median(collect_s)), 3),
         "rest_s_per_iteration": round(float(np.median(update_s)), 3),
         "curve": [[r["samples"], round(r["vx"], 3), r["falls"]] for r in curve],
-        "num_envs": args.num_envs, "overrides": args.overrides, "log_dir": log_dir,
+        "num_envs": args.num_envs, "overrides": args.overrides,
     }))
     venv.close()
 
