@@ -74,7 +74,7 @@ def walk_test(policy: torch.nn.Module, base: EnvConfig, seed: int, robots: int =
               last: float = 6.0, command: tuple[float, float, float] = (0.5, 0.0, 0.0),
               terms: bool = False, **env_overrides: dict) -> dict:
     """Mean trunk-frame velocity over the last ``last`` s at a fixed command, no auto-reset; ``falls`` = robots
-    that terminated at least once. ``terms``: also the mean of every reward term per step (unscaled by 1/dt)."""
+    that terminated at least once. ``terms``: also the per-step mean of every reward term as the env returns it (scale · dt included)."""
     data = {**base.to_dict(), "commands": CommandConfig.fixed(*command).__dict__}
     for key, value in env_overrides.items():
         data[key] = {**data[key], **value}

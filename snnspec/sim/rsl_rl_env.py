@@ -7,8 +7,7 @@
 
 Observation groups: ``policy`` is the 48-dim observation, ``privileged`` the normalised e(t) (4). ``step``
 returns ``(obs, rewards, dones, extras)`` with ``extras["time_outs"]`` (truncations, which rsl_rl bootstraps
-with gamma * V) and ``extras["log"]`` (the mean of each reward term this step, keys ``/reward/<term>``, and the
-mean yaw and forward-velocity commands). ``episode_length_buf`` reads and writes the simulator's per-robot
+with gamma * V) and ``extras["log"]`` (the mean of each reward term this step, keys ``/reward/<term>``). ``episode_length_buf`` reads and writes the simulator's per-robot
 step counter, so rsl_rl's ``init_at_random_ep_len`` staggers the robots' time-outs as in legged_gym.
 
 The adapter duck-types rsl_rl's ``VecEnv`` (no import of rsl_rl); it needs ``tensordict``, which rsl-rl-lib
