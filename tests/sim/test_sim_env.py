@@ -65,6 +65,26 @@ def test_standing_feet_do_not_creep() -> None:
     env.close()
 
 
+def test_joints_follow_a_gait_frequency_target() -> None:
+    """The PD joints have the bandwidth a gait needs: with the robot floating (no gravity, no contacts) a 2 Hz,
+    +-0.25 rad target (action +-1) is followed at >= 0.8 of its amplitude. Menagerie's passive damping 2 N m s/rad
+    on top of the paper's Kp 20 / Kd 0.5 cut this to 0.54 (0.40 at 3 Hz) and no policy learned to step."""
+    env = QuadrupedEnv(1, quiet_config(), seed=0)
+    env.reset()
+    sim = env.sim
+    sim.base_model.opt.gravity[:] = 0.0
+    sim.state[0, sim.layout.qpos.start + 2] = 1.0
+    q = []
+    for t in range(150):
+        env.step(torch.full((1, 12), float(np.sin(2 * np.pi * 2.0 * t * env.dt))))
+        if t >= 50:
+            q.append(sim.qpos[0, 7:].copy())
+    assert sim.qpos[0, 2] > 0.9  # still floating
+    ratio = np.ptp(np.array(q), axis=0) / 0.5
+    assert ratio.min() >= 0.8, ratio
+    env.close()
+
+
 def test_step_shapes_and_dtypes() -> None:
     env = QuadrupedEnv(3, EnvConfig(), seed=0)
     obs, priv = env.reset()

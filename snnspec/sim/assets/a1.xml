@@ -17,8 +17,9 @@
   Contacts: robot geoms have contype 1 / conaffinity 0 and the ground contype 0 / conaffinity 1, so the
   robot collides with the ground only (no self-collision, as legged_gym's A1 config).
   Elliptic friction cones with impratio 100 (as Menagerie's Unitree models): with MuJoCo's defaults loaded feet
-  creep (8 mm/s outwards while standing still).  Passive joint dynamics as Menagerie's A1: damping 2 N m s/rad
-  (abduction 1), friction loss 0.2 N m, armature 0.01, in addition to the PD actuators.  docs/sim.md measures both.
+  creep (8 mm/s outwards while standing still).  Joint armature 0.01 (rotor inertia, as Menagerie's A1); no
+  passive joint damping or friction loss (legged_gym's A1): Menagerie's damping 2 N m s/rad with the paper's
+  Kp 20 cut the joints' response to a 2-3 Hz target to 15-30 %.  docs/sim.md measures both.
 -->
 <mujoco model="a1_snnspec">
   <compiler angle="radian" autolimits="true"/>
@@ -30,10 +31,10 @@
   </visual>
 
   <default>
-    <joint damping="2" armature="0.01" frictionloss="0.2" actuatorfrcrange="-33.5 33.5"/>
+    <joint armature="0.01" actuatorfrcrange="-33.5 33.5"/>
     <general ctrllimited="false" forcelimited="false"/>
     <default class="hip">
-      <joint axis="1 0 0" damping="1" range="-0.802851 0.802851"/>
+      <joint axis="1 0 0" range="-0.802851 0.802851"/>
     </default>
     <default class="thigh">
       <joint axis="0 1 0" range="-1.0472 4.18879"/>
