@@ -33,21 +33,47 @@ def _backend(name: str):
     raise ValueError(f"unknown backend {name!r}; available: {', '.join(BACKENDS)}")
 
 
+#: Compiler modules outside the backends that shape generated code (the IR itself is hashed as data).
+_SHARED_SOURCES = ("codegen.py", "errors.py", "expr", "ir", "spec")
+
+
+def digest_sources(backend: str) -> list[Path]:
+    """Every file whose change can change ``backend``'s generated code: the backend's whole package (lowering,
+    templates, the C printers whose output the generated module embeds, runtimes) and the shared compiler."""
+    mod = _backend(backend)
+    here = Path(__file__).parent
+    files = [p for p in Path(mod.__file__).parent.rglob("*") if p.suffix in (".py", ".j2")]
+    for name in _SHARED_SOURCES:
+        path = here / name
+        files += [path] if path.is_file() else list(path.rglob("*.py"))
+    return sorted(p for p in files if "__pycache__" not in p.parts)
+
+
+_sources_cache: dict[tuple, str] = {}
+
+
+def _sources_hash(paths: list[Path]) -> str:
+    """sha256 over the files' names and contents, memoised on (path, mtime, size) so repeated loads are cheap."""
+    key = tuple((str(p), *(lambda st: (st.st_mtime_ns, st.st_size))(p.stat())) for p in paths)
+    if key not in _sources_cache:
+        h = hashlib.sha256()
+        for p in paths:
+            h.update(p.name.encode() + b"\0" + p.read_bytes())
+        _sources_cache[key] = h.hexdigest()
+    return _sources_cache[key]
+
+
 def digest(ir: IR, backend: str, options: dict[str, Any] | None = None) -> str:
-    """Hash of the resolved IR, the backend's templates and the compiler version."""
+    """Hash of the resolved IR, every source that shapes the backend's code (``digest_sources``) and the
+    compiler version."""
     from snnspec import __version__
     from snnspec.codegen import spec_hash
     from snnspec.ir.export import to_json_dict
 
-    mod = _backend(backend)
-    h = hashlib.sha256()
-    here = Path(__file__).parent  # the shared lowering (SSA, derivatives) shapes generated code too
-    shared = [here / "codegen.py", *sorted((here / "expr").glob("*.py"))]
-    for p in sorted(Path(mod.TEMPLATES).glob("*.j2")) + [Path(mod.__file__)] + shared:
-        h.update(p.read_bytes())
+    sources = _sources_hash(digest_sources(backend))
     data = to_json_dict(ir)
     data["graph"].pop("files", None)
-    return spec_hash(data, backend, {"templates": h.hexdigest(), **(options or {})}, __version__)
+    return spec_hash(data, backend, {"templates": sources, **(options or {})}, __version__)
 
 
 def generate_code(ir: IR, backend: str = "torch", **options: Any) -> tuple[str, str]:
