@@ -446,3 +446,43 @@ def test_sma_fixed_vs_unquantised_float_pooled_agreement() -> None:
                 same += int((s == fl.recording[p]).sum())
                 total += s.size
     assert same / total >= 0.99, same / total
+
+
+@pytest.mark.equivalence
+@pytest.mark.parametrize("spec", ["tests/specs/sparse_plastic.yaml", "specs/sma.yaml", "specs/sma_estimator.yaml"])
+def test_both_backends_build_the_same_network_from_a_seed(spec: str) -> None:
+    """One RNG (``snnspec.initializers``) for both backends: the same seed gives the same weights, sparse
+    connectivity masks and module parameters (MLPs, constants, RMA's convolutions), and — without copying
+    anything across — the same outputs of a 30-step run with plasticity."""
+    torch = pytest.importorskip("torch")
+    tm = snnspec.load(ROOT / spec, backend="torch", dtype=torch.float64, seed=5)
+    fl = snnspec.load(ROOT / spec, backend="fixed", mode="float", seed=5)
+    tt = {k: v.detach().numpy() for k, v in tm.tensors().items()}
+    for name, value in fl.float_tensors.items():
+        assert np.array_equal(tt[name], value), name
+    for name, mask in fl.masks.items():
+        assert np.array_equal(getattr(tm, name + "__mask").numpy(), mask), name
+    for name, mod in fl.mods.items():
+        if hasattr(mod, "layers"):  # MLP: W [in, out]
+            lins = [m for m in tm.mods[name].net if hasattr(m, "weight")]
+            for lin, (W, b) in zip(lins, mod.layers, strict=True):
+                assert np.array_equal(lin.weight.detach().numpy().T, W) and np.array_equal(lin.bias.detach().numpy(), b)
+        elif hasattr(mod, "convs"):  # conv_history
+            tmod = tm.mods[name]
+            assert np.array_equal(tmod.embed[0].weight.detach().numpy().T, mod.embed[0])
+            assert np.array_equal(tmod.head[0].bias.detach().numpy(), mod.head[1])
+            for conv, (W, b, _, _) in zip(tmod.convs[0::2], mod.convs, strict=True):
+                assert np.array_equal(conv.weight.detach().numpy(), W) and np.array_equal(conv.bias.detach().numpy(), b)
+        else:  # constant
+            assert np.array_equal(tm.mods[name].value.detach().numpy(), mod.value)
+    if spec.startswith("tests/"):
+        assert 0 < fl.masks["plastic__W"].mean() < 1 and 0 < fl.masks["x_a__W"].mean() < 1
+    B, T = 3, 30
+    r = np.random.default_rng(1)
+    frames = lambda i: (i["history"],) if i.get("history", 1) > 1 else ()  # noqa: E731
+    X = {k: r.normal(size=(T, B, *frames(i), i["size"])) for k, i in fl.META["inputs"].items()}
+    with torch.no_grad():
+        ot, _ = tm.run({k: torch.tensor(v) for k, v in X.items()}, tm.init_state(B))
+    of, _ = fl.run(X, fl.init_state(B))
+    for k in ot:
+        assert np.allclose(ot[k].numpy(), of[k], rtol=0, atol=1e-12), k

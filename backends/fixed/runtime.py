@@ -17,6 +17,7 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from snnspec import io_checks
+from snnspec.initializers import connectivity_mask, conv_history_params, draw, mlp_params
 
 M32 = 0xFFFFFFFF
 
@@ -148,10 +149,7 @@ class MLP:
     """A float64 MLP on the host (the boundary): layers as (W [in, out], b [out])."""
 
     def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
-        self.layers = []
-        for a, b in meta["layers"]:
-            bound = 1.0 / math.sqrt(a)
-            self.layers.append([gen.uniform(-bound, bound, (a, b)), gen.uniform(-bound, bound, (b,))])
+        self.layers = [list(layer) for layer in mlp_params(meta["layers"], gen)]
         self.act, self.out_act = ACT[meta["activation"]], ACT[meta["output_activation"]]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -166,13 +164,10 @@ class ConvHistory:
     the window, a linear head. Input ``[B, history * size]`` (frames flattened) or ``[B, history, size]``."""
 
     def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
-        (a, b), (c, d) = meta["layers"][0], meta["layers"][-1]
         self.history = meta["history"]
-        u = lambda fan, shape: gen.uniform(-1 / math.sqrt(fan), 1 / math.sqrt(fan), shape)  # noqa: E731
-        self.embed = (u(a, (a, b)), u(a, (b,)))
-        self.convs = [(u(cv["in"] * cv["kernel"], (cv["out"], cv["in"], cv["kernel"])), u(cv["in"] * cv["kernel"], (cv["out"],)),
-                       cv["kernel"], cv["stride"]) for cv in meta["convs"]]
-        self.head = (u(c, (c, d)), u(c, (d,)))
+        params = conv_history_params(meta, gen)
+        self.embed, self.head = params["embed"], params["head"]
+        self.convs = [(W, b, cv["kernel"], cv["stride"]) for (W, b), cv in zip(params["convs"], meta["convs"])]
         self.act, self.out_act = ACT[meta["activation"]], ACT[meta["output_activation"]]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -191,20 +186,6 @@ class Constant:
 
     def __call__(self, like: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.out_act(self.value), like.shape[:-1] + self.value.shape).copy()
-
-
-def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: np.random.Generator, fan_in: int = 1) -> np.ndarray:
-    dist, scale = init["dist"], float(init.get("scale", 1.0))
-    if dist == "constant":
-        out = np.full(shape, float(init["value"]))
-    elif dist == "uniform":
-        out = gen.uniform(float(init["low"]), float(init["high"]), shape)
-    elif dist == "normal":
-        out = gen.normal(float(init["mean"]), float(init["std"]), shape)
-    else:
-        bound = float(init.get("gain", 1.0)) / math.sqrt(max(fan_in, 1))
-        out = gen.uniform(-bound, bound, shape)
-    return out * scale
 
 
 # ---------------------------------------------------------------------------------------- runtime
@@ -229,7 +210,7 @@ class Runtime:
             value = draw(t["init"], shape, gen, t.get("fan_in", 1)) if "init" in t else np.full(shape, float(t["value"]))
             if t["name"] in meta["masks"]:
                 m = meta["masks"][t["name"]]
-                mask = np.random.default_rng(m["seed"]).random(shape) < m["p"]
+                mask = connectivity_mask(shape, m["p"], m["seed"])
                 self.masks[t["name"]] = mask.astype(np.int64 if self.fixed else np.float64)
                 value = value * mask
             self.float_tensors[t["name"]] = value

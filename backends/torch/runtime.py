@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable, Mapping
 
+import numpy as np
 import torch
 from torch import nn
 from torch.utils.checkpoint import checkpoint
 
-from snnspec import io_checks
+from snnspec import initializers, io_checks
 
 Tensor = torch.Tensor
 
@@ -278,22 +279,15 @@ ACTIVATIONS = {
 }
 
 
-def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: torch.Generator, fan_in: int = 1) -> Tensor:
-    """A tensor drawn from an IR init (``{"dist": ..., args, "scale"}``)."""
-    dist, scale = init["dist"], float(init.get("scale", 1.0))
-    f64 = torch.float64  # drawn in double, so a float64 model holds the spec's values exactly
-    if dist == "constant":
-        out = torch.full(shape, float(init["value"]), dtype=f64)
-    elif dist == "uniform":
-        out = torch.empty(shape, dtype=f64).uniform_(float(init["low"]), float(init["high"]), generator=gen)
-    elif dist == "normal":
-        out = torch.empty(shape, dtype=f64).normal_(float(init["mean"]), float(init["std"]), generator=gen)
-    elif dist == "kaiming_uniform":
-        bound = float(init.get("gain", 1.0)) / math.sqrt(max(fan_in, 1))
-        out = torch.empty(shape, dtype=f64).uniform_(-bound, bound, generator=gen)
-    else:  # pragma: no cover - validated by the spec language
-        raise ValueError(dist)
-    return out * scale
+def draw(init: Mapping[str, Any], shape: tuple[int, ...], gen: np.random.Generator, fan_in: int = 1) -> Tensor:
+    """A float64 tensor drawn from an IR init (``snnspec.initializers``: the same values in every backend), so
+    a float64 model holds the spec's values exactly."""
+    return torch.from_numpy(initializers.draw(init, shape, gen, fan_in))
+
+
+def _assign(p: Tensor, value: np.ndarray) -> None:
+    """Replace a module parameter by a drawn float64 value (the model is cast to its dtype afterwards)."""
+    p.data = torch.from_numpy(np.ascontiguousarray(value))
 
 
 # ---------------------------------------------------------------------------------------- modules
@@ -333,15 +327,14 @@ class Linear(nn.Linear):
 
 
 class MLP(nn.Module):
-    def __init__(self, layers: list[list[int]], activation: str, output_activation: str, gen: torch.Generator) -> None:
+    def __init__(self, layers: list[list[int]], activation: str, output_activation: str, gen: np.random.Generator) -> None:
         super().__init__()
         mods: list[nn.Module] = []
         for i, (a, b) in enumerate(layers):
             lin = Linear(a, b)
-            with torch.no_grad():
-                bound = 1.0 / math.sqrt(a)
-                lin.weight.uniform_(-bound, bound, generator=gen)
-                lin.bias.uniform_(-bound, bound, generator=gen)
+            W, bias = initializers.linear_params(gen, a, b)
+            _assign(lin.weight, W.T)
+            _assign(lin.bias, bias)
             mods.append(lin)
             mods.append(ACTIVATIONS[activation if i < len(layers) - 1 else output_activation]())
         self.net = nn.Sequential(*mods)
@@ -353,7 +346,7 @@ class MLP(nn.Module):
 class ConvHistory(nn.Module):
     """Per-step linear embedding, 1-D convolutions over the window, a linear head (RMA's adaptation module)."""
 
-    def __init__(self, meta: Mapping[str, Any], gen: torch.Generator) -> None:
+    def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
         super().__init__()
         act = ACTIVATIONS[meta["activation"]]
         (a, b) = meta["layers"][0]
@@ -364,11 +357,13 @@ class ConvHistory(nn.Module):
         self.convs = nn.Sequential(*convs)
         (a, b) = meta["layers"][-1]
         self.head = nn.Sequential(Linear(a, b), ACTIVATIONS[meta["output_activation"]]())
-        with torch.no_grad():
-            for p in self.parameters():
-                fan = p.shape[1] * (p.shape[2] if p.dim() == 3 else 1) if p.dim() > 1 else p.shape[0]
-                bound = 1.0 / math.sqrt(fan)
-                p.uniform_(-bound, bound, generator=gen)
+        params = initializers.conv_history_params(meta, gen)
+        for lin, (W, bias) in ((self.embed[0], params["embed"]), (self.head[0], params["head"])):
+            _assign(lin.weight, W.T)
+            _assign(lin.bias, bias)
+        for conv, (W, bias) in zip(self.convs[0::2], params["convs"]):
+            _assign(conv.weight, W)
+            _assign(conv.bias, bias)
 
     def forward(self, x: Tensor) -> Tensor:  # x: [..., H, F]
         lead = x.shape[:-2]
@@ -378,7 +373,7 @@ class ConvHistory(nn.Module):
 
 
 class Constant(nn.Module):
-    def __init__(self, meta: Mapping[str, Any], gen: torch.Generator) -> None:
+    def __init__(self, meta: Mapping[str, Any], gen: np.random.Generator) -> None:
         super().__init__()
         self.value = nn.Parameter(draw(meta["init"], (meta["size"],), gen))
         self.act = ACTIVATIONS[meta["output_activation"]]()
@@ -419,15 +414,14 @@ class Runtime(nn.Module):
             self.compile_kernels()
         meta = self.META
         self.surrogate_override = surrogate  # "smooth": sigmoid forward everywhere (for gradient checks)
-        gen = torch.Generator().manual_seed(seed)
+        gen = np.random.default_rng(seed)  # the fixed backend draws the same values from the same seed
         self.params = nn.ParameterDict()
         self._buffers_names: list[str] = []
         for t in meta["tensors"]:
             value = draw(t["init"], tuple(t["shape"]), gen, t.get("fan_in", 1)) if "init" in t else torch.full(tuple(t["shape"]), float(t["value"]), dtype=torch.float64)
             if t.get("mask"):
                 m = meta["masks"][t["name"]]
-                mg = torch.Generator().manual_seed(m["seed"])
-                mask = (torch.rand(tuple(t["shape"]), generator=mg) < m["p"]).to(value.dtype)
+                mask = torch.from_numpy(initializers.connectivity_mask(tuple(t["shape"]), m["p"], m["seed"])).to(value.dtype)
                 self.register_buffer(t["name"] + "__mask", mask)
                 value = value * mask
             if t["learnable"]:
