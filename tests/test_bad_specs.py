@@ -87,4 +87,4 @@ def test_long_expression_column(tmp_path: Path) -> None:
     """Columns point into quoted strings too."""
     p = tmp_path / "q.yaml"
     p.write_text('snnspec: 1\nschedules:\n  s: {expr: "exp(1/t) + bogus"}\n')
-    assert error_of(str(p)).endswith("q.yaml:3:25: schedules.s.expr: a schedule is a function of t only; unknown symbol 'bogus'")
+    assert error_of(str(p)).endswith("q.yaml:3:25: schedules.s.expr: a schedule is a function of t (and constants) only; unknown symbol 'bogus'")

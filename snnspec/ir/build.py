@@ -91,7 +91,7 @@ class _Ctx:
 def _override(ctx: _Ctx, path: Path, base: dict[str, ParamDef], overrides: dict[str, Any], owner: str) -> dict[str, ParamDef]:
     """Apply ``params:`` overrides of a population or rule binding to the definition's parameters."""
     out = {k: ParamDef(p.name, p.scope, p.value, p.init, p.learnable) for k, p in base.items()}
-    env = {k: p.value for k, p in out.items() if p.value is not None}
+    env = {**ctx.checked.constants, **{k: p.value for k, p in out.items() if p.value is not None}}
     loc = ctx.located(path)
     for name, v in overrides.items():
         if name not in out:
@@ -185,7 +185,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         density, seed = 1.0, None
         if not isinstance(proj.connectivity, str):
             density, seed = proj.connectivity.p, proj.connectivity.seed
-        weight = init_def(ctx.located(path), ("weight",), proj.weight, {})
+        weight = init_def(ctx.located(path), ("weight",), proj.weight, ctx.checked.constants)
         rule, rule_params = None, {}
         if proj.rule is not None:
             rname = proj.rule.name
@@ -222,7 +222,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
 def _module(ctx: _Ctx, g: nx.MultiDiGraph, name: str, mod: Any) -> ModuleNode:
     path: Path = ("modules", name)
     if isinstance(mod, ConstantModule):
-        init = init_def(ctx.located(path), ("init",), mod.init, {})
+        init = init_def(ctx.located(path), ("init",), mod.init, ctx.checked.constants)
         return ModuleNode(name, "constant", [], 0, mod.size, [], output_activation=mod.output_activation, init=init)
     sizes = [g.nodes[s]["ir"].out_size for s in mod.source]
     in_size = sum(sizes)

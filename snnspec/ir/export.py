@@ -35,6 +35,7 @@ def to_json_dict(ir: IR) -> dict[str, Any]:
     used_rules = sorted({e.rule.name for e in ir.projections() if e.rule is not None})
     g.graph["neurons"] = {m: ir.checked.neurons[m].to_dict() for m in used_models}
     g.graph["rules"] = {r: ir.checked.rules[r].to_dict() for r in used_rules}
+    g.graph["constants"] = dict(ir.checked.constants)  # inlined into the equations above; dt included
     g.graph["files"] = list(ir.spec.files)
     data = nx.node_link_data(g, edges="edges")
     data["snnspec_ir"] = 1

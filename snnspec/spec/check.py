@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from snnspec.errors import Path, SpecError, did_you_mean, suggest
+from snnspec.expr.diff import rename
 from snnspec.expr.evaluate import evaluate
 from snnspec.expr.nodes import Binary, Compare, Equation, Node, Num, Sym
 from snnspec.expr.parse import ExprError, parse_equation, parse_expr
@@ -220,16 +221,47 @@ def _param(loc: Located[Any], sub: Path, name: str, p: Any, env: dict[str, float
     return ParamDef(name, p.scope, value=value, learnable=p.learnable)
 
 
+def resolve_constants(spec: Spec) -> dict[str, float]:
+    """``dt`` (the network's time step, default 1.0 ms), then every ``constants:`` entry in file order (included
+    files first), each a number or an expression over ``dt`` and the constants before it."""
+    net = spec.root.network
+    dt_loc: Located[Any] = Located("dt", None, spec.src, ("network", "dt"))
+    dt = constant(dt_loc, (), net.dt if net is not None else 1.0, {})
+    if not dt > 0:
+        raise dt_loc.error((), f"dt must be > 0 (the time step in ms), got {dt:g}")
+    env: dict[str, float] = {"dt": dt}
+    for name, loc in spec.constants.items():
+        if name in RESERVED:
+            raise loc.error((), f"'{name}' is a built-in symbol ({RESERVED[name]}); pick another name for the constant", key=True)
+        env[name] = constant(loc, (), loc.value, env)
+    return env
+
+
+#: names a constant may not take, and why
+RESERVED = {"dt": "the time step, set by 'network.dt'", "t": "the step counter",
+            **{n: "a variable of every rule" for n in RULE_BUILTINS if n != "t"}}
+
+
+def inline(node: Node, consts: Mapping[str, float], local: Mapping[str, Any]) -> Node:
+    """``node`` with every constant that no local name shadows replaced by its value."""
+    mapping: dict[str, Node | str] = {
+        s.name: Num(s.col, consts[s.name]) for s in node.symbols() if s.name in consts and s.name not in local
+    }
+    return rename(node, mapping) if mapping else node
+
+
 def _unknown(loc: Located[Any], sub: Path, sym: Sym, known: Mapping[str, Any], context: str) -> SpecError:
     hint = suggest(sym.name, known)
     return loc.error(sub, f"unknown symbol '{sym.name}' in {context}{hint}", col_offset=sym.col)
 
 
 # ----------------------------------------------------------------------------------------- neurons
-def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> NeuronDef:
-    """Check one neuron model. ``rule_names`` maps synapse-side symbols to their rule, for clearer errors."""
+def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str], consts: Mapping[str, float] | None = None) -> NeuronDef:
+    """Check one neuron model. ``rule_names`` maps synapse-side symbols to their rule, for clearer errors;
+    ``consts`` are the spec's constants (``dt`` included), which the model's own names shadow."""
     m = loc.value
-    env: dict[str, float] = {}
+    consts = consts if consts is not None else {"dt": 1.0}
+    env: dict[str, float] = dict(consts)
     params = {n: _param(loc, ("parameters", n), n, p, env) for n, p in m.parameters.items()}
     if not m.state:
         raise loc.error((), "a neuron model needs at least one state variable (e.g. 'state: {v: 0.0}')")
@@ -242,9 +274,9 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> Ne
         raise loc.error(("input",), f"the input name '{m.input}' collides with a parameter or state variable")
     symbols: dict[str, str] = {**{n: "parameter" for n in params}, **{n: "state" for n in state}, m.input: "input", "t": "counter"}
 
-    def resolve(sub: Path, node: Node, what: str) -> None:
+    def resolve(sub: Path, node: Node, what: str) -> Node:
         for s in node.symbols():
-            if s.name in symbols:
+            if s.name in symbols or s.name in consts:
                 continue
             if s.name in RULE_BUILTINS or s.name in rule_names:
                 owner = f" (a variable of rule '{rule_names[s.name]}')" if s.name in rule_names else ""
@@ -254,7 +286,8 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> Ne
                     f"its parameters, state, its input '{m.input}' and t",
                     col_offset=s.col,
                 )
-            raise _unknown(loc, sub, s, symbols, what)
+            raise _unknown(loc, sub, s, {**symbols, **consts}, what)
+        return inline(node, consts, symbols)
 
     update: list[Equation] = []
     for i, text in enumerate(m.update):
@@ -267,8 +300,8 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> Ne
                 "counter": "cannot assign to the step counter 't'",
             }.get(kind or "", f"'{eq.target}' is not a state variable of '{loc.name}'{did_you_mean(eq.target, state)}")
             raise loc.error(("update", i), why, col_offset=eq.target_col)
-        resolve(("update", i), eq.expr, f"neuron model '{loc.name}'")
-        update.append(eq)
+        expr = resolve(("update", i), eq.expr, f"neuron model '{loc.name}'")
+        update.append(Equation(eq.target, expr, eq.text, eq.target_col))
 
     spike = None
     if m.spike is not None:
@@ -276,7 +309,8 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> Ne
         cond = _expr(loc, sub, m.spike.condition)
         if not isinstance(cond, Compare) or cond.op not in (">=", ">", "<=", "<"):
             raise loc.error(sub, "the spike condition must be a comparison such as 'v >= v_th'")
-        resolve(sub, cond, f"the spike condition of '{loc.name}'")
+        cond = resolve(sub, cond, f"the spike condition of '{loc.name}'")
+        assert isinstance(cond, Compare)
         arg: Node = Binary(cond.col, "-", cond.left, cond.right) if cond.op in (">=", ">") else Binary(cond.col, "-", cond.right, cond.left)
         variable = m.spike.variable
         if variable is None:
@@ -290,7 +324,7 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str]) -> Ne
             value = _expr(loc, ("spike", "value"), str(m.spike.value)) if isinstance(m.spike.value, str) else None
             if value is None:
                 value = Num(0, float(m.spike.value))
-            resolve(("spike", "value"), value, f"the reset value of '{loc.name}'")
+            value = resolve(("spike", "value"), value, f"the reset value of '{loc.name}'")
         elif m.spike.reset == "subtract":
             value = cond.right if cond.op in (">=", ">") else cond.left
         else:
@@ -345,10 +379,11 @@ def flatten_rule(spec: Spec, name: str, stack: tuple[str, ...] = ()) -> tuple[di
     return entries, updates
 
 
-def check_rule(spec: Spec, name: str) -> RuleDef:
+def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None) -> RuleDef:
     loc = spec.rules[name]
+    consts = consts if consts is not None else {"dt": 1.0}
     entries, updates = flatten_rule(spec, name)
-    env: dict[str, float] = {}
+    env: dict[str, float] = dict(consts)
     params: dict[str, ParamDef] = {}
     state: dict[str, VarDef] = {}
     modulators: dict[str, str] = {}
@@ -375,17 +410,16 @@ def check_rule(spec: Spec, name: str) -> RuleDef:
             if v.use not in spec.schedules:
                 raise owner.error(sub + ("use",), f"unknown schedule '{v.use}'{did_you_mean(v.use, spec.schedules)}")
             sched = spec.schedules[v.use]
-            node = _expr(sched, ("expr",), str(sched.value.expr))
-            allowed = {"t"}
-            for s in node.symbols():
-                if s.name not in allowed:
-                    raise sched.error(("expr",), f"a schedule is a function of t only; unknown symbol '{s.name}'", col_offset=s.col)
+            node = _schedule_expr(sched, consts)
         else:
             node = _expr(owner, sub + ("expr",), str(v.expr))
             for s in node.symbols():
                 if s.name == "t" or (kinds.get(s.name) == "parameter" and scopes[s.name] == "projection"):
                     continue
-                raise owner.error(sub + ("expr",), f"a schedule may use t and per-projection parameters only, not '{s.name}'", col_offset=s.col)
+                if s.name in consts and s.name not in scopes:
+                    continue
+                raise owner.error(sub + ("expr",), f"a schedule may use t, constants and per-projection parameters only, not '{s.name}'", col_offset=s.col)
+            node = inline(node, consts, scopes)
         schedules[n] = node
         scopes[n], kinds[n] = "projection", "schedule"
 
@@ -408,7 +442,9 @@ def check_rule(spec: Spec, name: str) -> RuleDef:
         widest: Sym | None = None
         for s in eq.expr.symbols():
             if s.name not in scopes:
-                raise _unknown(owner, sub, s, scopes, f"rule '{name}'")
+                if s.name in consts:
+                    continue  # a constant: one value for everything
+                raise _unknown(owner, sub, s, {**scopes, **consts}, f"rule '{name}'")
             new = join(rhs_scope, scopes[s.name])
             if new != rhs_scope:
                 widest = s
@@ -423,7 +459,7 @@ def check_rule(spec: Spec, name: str) -> RuleDef:
                 col_offset=widest.col,
             )
         writes_weight |= eq.target == "W"
-        eqs.append(RuleEquation(eq, target_scope))
+        eqs.append(RuleEquation(Equation(eq.target, inline(eq.expr, consts, scopes), eq.text, eq.target_col), target_scope))
     return RuleDef(name, loc.value.doc, params, state, modulators, schedules, eqs, writes_weight)
 
 
@@ -434,16 +470,25 @@ class Checked:
     spec: Spec
     neurons: dict[str, NeuronDef]
     rules: dict[str, RuleDef]
+    constants: dict[str, float] = field(default_factory=lambda: {"dt": 1.0})  # dt and the spec's constants
+
+
+def _schedule_expr(loc: Located[Any], consts: Mapping[str, float]) -> Node:
+    """A named schedule's expression, a function of t (and of constants, inlined)."""
+    node = _expr(loc, ("expr",), str(loc.value.expr))
+    for s in node.symbols():
+        if s.name != "t" and s.name not in consts:
+            hint = did_you_mean(s.name, ["t", *consts])
+            raise loc.error(("expr",), f"a schedule is a function of t (and constants) only; unknown symbol '{s.name}'{hint}", col_offset=s.col)
+    return inline(node, consts, {"t": None})
 
 
 def check_spec(spec: Spec) -> Checked:
     """Check all definitions reachable from the spec (library files included)."""
-    rules = {n: check_rule(spec, n) for n in spec.rules}
+    consts = resolve_constants(spec)
+    rules = {n: check_rule(spec, n, consts) for n in spec.rules}
     rule_vars = {v: r.name for r in rules.values() for v, d in r.state.items() if d.scope == "synapse"}
-    neurons = {n: check_neuron(loc, rule_vars) for n, loc in spec.neurons.items()}
-    for n, loc in spec.schedules.items():
-        node = _expr(loc, ("expr",), str(loc.value.expr))
-        for s in node.symbols():
-            if s.name != "t":
-                raise loc.error(("expr",), f"a schedule is a function of t only; unknown symbol '{s.name}'", col_offset=s.col)
-    return Checked(spec, neurons, rules)
+    neurons = {n: check_neuron(loc, rule_vars, consts) for n, loc in spec.neurons.items()}
+    for loc in spec.schedules.values():
+        _schedule_expr(loc, consts)
+    return Checked(spec, neurons, rules, consts)

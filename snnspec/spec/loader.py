@@ -58,6 +58,7 @@ class Spec:
     neurons: dict[str, Located[NeuronModel]] = field(default_factory=dict)
     rules: dict[str, Located[Rule]] = field(default_factory=dict)
     schedules: dict[str, Located[Schedule]] = field(default_factory=dict)
+    constants: dict[str, Located[float | str]] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
 
     @property
@@ -102,6 +103,7 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
         _merge(spec.neurons, m.neurons, s, "neurons", "neuron model")
         _merge(spec.rules, m.rules, s, "rules", "rule")
         _merge(spec.schedules, m.schedules, s, "schedules", "schedule")
+        _merge(spec.constants, m.constants, s, "constants", "constant")
     return spec
 
 

@@ -336,6 +336,7 @@ class Route(Model):
 
 
 class Network(Model):
+    dt: Value = Field(1.0, description="the time step in ms, visible as 'dt' in every expression (t counts steps)")
     inputs: dict[Name, Input] = Field(min_length=1)
     populations: dict[Name, Population] = {}
     readouts: dict[Name, Readout] = {}
@@ -353,6 +354,9 @@ class SpecFile(Model):
     name: Name | None = None
     doc: str = ""
     include: list[Annotated[str, Field(min_length=1)]] = []
+    constants: dict[Name, Value] = Field(
+        {}, description="named numbers usable in every expression of the spec and of the files it includes"
+    )
     neurons: dict[Name, NeuronModel] = {}
     rules: dict[Name, Rule] = {}
     schedules: dict[Name, Schedule] = {}
