@@ -57,3 +57,21 @@ def test_changing_any_hashed_source_changes_the_digest(tmp_path: Path, monkeypat
     native.write_text(text)
     assert changed != before
     assert api.digest(ir, "torch") == before
+
+
+def test_generated_code_does_not_depend_on_the_hash_seed() -> None:
+    """The same spec gives byte-identical code in every interpreter (string hashing is salted per process;
+    iterating a set of names once reordered a fused group's outputs)."""
+    script = (
+        "import hashlib\n"
+        "from snnspec import api\n"
+        "for spec in ('examples/reward_stdp.yaml', 'specs/sma.yaml'):\n"
+        "    for b in api.BACKENDS:\n"
+        "        print(hashlib.sha256(api.generate_code(api.build_ir(spec), b)[0].encode()).hexdigest())\n"
+    )
+    runs = set()
+    for seed in ("1", "2", "3", "6"):
+        env = {**__import__("os").environ, "PYTHONHASHSEED": seed}
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, cwd=ROOT, env=env)
+        runs.add(out.stdout)
+    assert len(runs) == 1

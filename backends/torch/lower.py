@@ -705,7 +705,8 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     net.state.append({"name": "t", "shape": [], "init": 0.0})
 
     before, group, after = partition(ir, batched)
-    in_group = {t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")}
+    # in schedule order (a set here made the generated code depend on PYTHONHASHSEED)
+    in_group = list(dict.fromkeys(t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")))
     routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
     essential = _essential_modules(ir)
 
