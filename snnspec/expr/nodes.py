@@ -115,15 +115,17 @@ class Call(Node):
 
 @dataclass(frozen=True)
 class Equation:
-    """``target = expr`` (augmented forms are expanded: ``W += d`` is ``W = W + d``)."""
+    """``target = expr`` (augmented forms are expanded: ``W += d`` is ``W = W + d``); with ``ode`` the
+    differential equation ``d target/dt = expr``, which the checker discretises (``expr.integrate``)."""
 
     target: str
     expr: Node
     text: str
     target_col: int = 0
+    ode: bool = False
 
     def __str__(self) -> str:
-        return f"{self.target} = {self.expr}"
+        return f"d{self.target}/dt = {self.expr}" if self.ode else f"{self.target} = {self.expr}"
 
 
 def count_ops(node: Node) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import math
+import re
 
 from snnspec.expr.nodes import (
     CONSTANTS,
@@ -79,11 +80,18 @@ def parse_expr(text: str) -> Node:
         raise ExprError("expression too deeply nested") from None
 
 
+#: ``dv/dt = ...``: a differential equation (not Python; recognised before the Python parser sees it)
+_ODE = re.compile(r"d\s*([A-Za-z_][A-Za-z0-9_]*)\s*/\s*dt\s*=(?!=)")
+
+
 def parse_equation(text: str) -> Equation:
-    """Parse ``target = expr`` (or ``target += expr``, ``-=``, ``*=``)."""
+    """Parse ``target = expr`` (or ``target += expr``, ``-=``, ``*=``), or the ODE ``dtarget/dt = expr``."""
     text = _check_text(text)
     lead = len(text) - len(text.lstrip())
     body = text.strip()
+    ode = _ODE.match(body)
+    if ode is not None:
+        return _parse_ode(body, lead, ode)
     try:
         tree = ast.parse(body, mode="exec")
     except SyntaxError as exc:
@@ -116,6 +124,27 @@ def parse_equation(text: str) -> Equation:
     name = target.id
     _check_name(name, lead + target.col_offset)
     return Equation(name, expr, body, lead + target.col_offset)
+
+
+def _parse_ode(body: str, lead: int, m: re.Match[str]) -> Equation:
+    rhs = body[m.end():]
+    at = lead + m.end() + len(rhs) - len(rhs.lstrip())
+    if not rhs.strip():
+        raise ExprError(f"the differential equation of '{m.group(1)}' has no right-hand side", lead + m.end())
+    try:
+        tree = ast.parse(rhs.strip(), mode="eval")
+    except SyntaxError as exc:
+        err = _syntax(exc, rhs.strip())
+        err.col += at
+        raise err from None
+    except (RecursionError, MemoryError, ValueError):
+        raise ExprError("equation too deeply nested") from None
+    try:
+        expr = _convert(tree.body, at, 0)
+    except RecursionError:
+        raise ExprError("equation too deeply nested") from None
+    _check_name(m.group(1), lead + m.start(1))
+    return Equation(m.group(1), expr, body, lead + m.start(1), ode=True)
 
 
 def _check_name(name: str, col: int) -> None:

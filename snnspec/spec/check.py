@@ -16,6 +16,7 @@ from typing import Any, Mapping
 from snnspec.errors import Path, SpecError, did_you_mean, suggest
 from snnspec.expr.diff import rename
 from snnspec.expr.evaluate import evaluate
+from snnspec.expr.integrate import integrate
 from snnspec.expr.nodes import Binary, Compare, Equation, Node, Num, Sym
 from snnspec.expr.parse import ExprError, parse_equation, parse_expr
 from snnspec.spec.loader import Located, Spec
@@ -250,6 +251,14 @@ def inline(node: Node, consts: Mapping[str, float], local: Mapping[str, Any]) ->
     return rename(node, mapping) if mapping else node
 
 
+def _integrate(loc: Located[Any], sub: Path, eq: Equation, method: str) -> Equation:
+    """An ODE ``dx/dt = f`` as its one-step update by ``method``; other equations unchanged."""
+    try:
+        return integrate(eq, method)
+    except ExprError as exc:
+        raise loc.error(sub, exc.message, col_offset=exc.col) from None
+
+
 def _unknown(loc: Located[Any], sub: Path, sym: Sym, known: Mapping[str, Any], context: str) -> SpecError:
     hint = suggest(sym.name, known)
     return loc.error(sub, f"unknown symbol '{sym.name}' in {context}{hint}", col_offset=sym.col)
@@ -300,6 +309,7 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str], const
                 "counter": "cannot assign to the step counter 't'",
             }.get(kind or "", f"'{eq.target}' is not a state variable of '{loc.name}'{did_you_mean(eq.target, state)}")
             raise loc.error(("update", i), why, col_offset=eq.target_col)
+        eq = _integrate(loc, ("update", i), eq, m.method)
         expr = resolve(("update", i), eq.expr, f"neuron model '{loc.name}'")
         update.append(Equation(eq.target, expr, eq.text, eq.target_col))
 
@@ -438,6 +448,7 @@ def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None)
                 "counter": "cannot assign to the step counter 't'",
             }.get(kind or "", f"'{eq.target}' is not a state variable of rule '{name}'{did_you_mean(eq.target, state)}")
             raise owner.error(sub, why, col_offset=eq.target_col)
+        eq = _integrate(owner, sub, eq, owner.value.method)
         rhs_scope = "projection"
         widest: Sym | None = None
         for s in eq.expr.symbols():

@@ -122,13 +122,15 @@ class Spike(Model):
 
 class NeuronModel(Model):
     """A discrete-time neuron: ``update`` equations run in order each step, then the spike test and reset.
-    ``input`` names the summed synaptic input; ``output`` the variable a non-spiking model emits."""
+    ``input`` names the summed synaptic input; ``output`` the variable a non-spiking model emits. An update
+    may be a differential equation ``dv/dt = f``, discretised by ``method`` (``snnspec/expr/integrate.py``)."""
 
     doc: str = ""
     parameters: dict[Name, NeuronParameter] = {}
     state: dict[Name, NeuronState] = {}
     input: Name = "I"
     update: list[Expr] = Field(min_length=1)
+    method: Literal["exact", "euler"] = Field("exact", description="how 'dx/dt = f' equations in update are integrated")
     spike: Spike | None = None
     output: Name | None = None
 
@@ -197,6 +199,7 @@ class Rule(Model):
     modulators: dict[Name, Modulator] = {}
     schedules: dict[Name, ScheduleRef] = {}
     update: list[Expr] = []
+    method: Literal["exact", "euler"] = Field("exact", description="how 'dx/dt = f' equations in update are integrated")
 
 
 class Schedule(Model):
