@@ -17,7 +17,7 @@ import networkx as nx
 from snnspec.errors import Path, SpecError, did_you_mean, suggest
 from snnspec.ir.nodes import FeedEdge, InputNode, ModulatorNode, ModuleNode, PopulationNode, ProjectionEdge, RouteEdge
 from snnspec.spec.check import Checked, InitDef, ParamDef, check_spec, constant, init_def
-from snnspec.spec.loader import Located, Spec, load_spec
+from snnspec.spec.loader import Located, Spec, library_hint, load_spec
 from snnspec.spec.models import ConstantModule, ConvHistoryModule, Init, MlpModule, Network
 
 _ROUTE_SOURCE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*(-?\d*)\s*:\s*(-?\d*)\s*\])?\s*$")
@@ -137,7 +137,8 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
     for section, role in (("populations", "hidden"), ("readouts", "readout")):
         for name, pop in getattr(net, section).items():
             if pop.model not in checked.neurons:
-                raise ctx.error((section, name, "model"), f"unknown neuron model '{pop.model}'{suggest(pop.model, checked.neurons)}")
+                hint = library_hint("neurons", pop.model, ctx.spec) or suggest(pop.model, checked.neurons)
+                raise ctx.error((section, name, "model"), f"unknown neuron model '{pop.model}'{hint}")
             model = checked.neurons[pop.model]
             if role == "readout" and model.spiking:
                 raise ctx.error((section, name, "model"), f"a readout needs a non-spiking model; '{pop.model}' spikes (use a model without 'spike', or put it under populations)")
@@ -190,7 +191,8 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         if proj.rule is not None:
             rname = proj.rule.name
             if rname not in checked.rules:
-                raise ctx.error(path + ("rule",), f"unknown rule '{rname}'{suggest(rname, checked.rules)}")
+                hint = library_hint("rules", rname, ctx.spec) or suggest(rname, checked.rules)
+                raise ctx.error(path + ("rule",), f"unknown rule '{rname}'{hint}")
             rule = checked.rules[rname]
             if not rule.writes_weight:
                 raise ctx.error(path + ("rule",), f"rule '{rname}' never assigns W, so it cannot make a projection plastic (it is a fragment for 'extends')")

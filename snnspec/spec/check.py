@@ -19,7 +19,7 @@ from snnspec.expr.evaluate import evaluate
 from snnspec.expr.integrate import integrate
 from snnspec.expr.nodes import Binary, Compare, Equation, Node, Num, Sym
 from snnspec.expr.parse import ExprError, parse_equation, parse_expr
-from snnspec.spec.loader import Located, Spec
+from snnspec.spec.loader import Located, Spec, library_hint
 from snnspec.spec.models import Init, NeuronModel, Rule
 
 # ------------------------------------------------------------------------------ resolved definitions
@@ -374,7 +374,7 @@ def flatten_rule(spec: Spec, name: str, stack: tuple[str, ...] = ()) -> tuple[di
         if base in stack + (name,):
             raise loc.error(("extends", i), f"rule '{name}' extends itself through {' -> '.join(stack + (name, base))}")
         if base not in spec.rules:
-            raise loc.error(("extends", i), f"unknown rule '{base}'{suggest(base, spec.rules)}")
+            raise loc.error(("extends", i), f"unknown rule '{base}'{library_hint('rules', base, spec) or suggest(base, spec.rules)}")
         e, u = flatten_rule(spec, base, stack + (name,))
         entries.update(e)
         updates.extend(u)
@@ -418,7 +418,8 @@ def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None)
             continue
         if v.use is not None:
             if v.use not in spec.schedules:
-                raise owner.error(sub + ("use",), f"unknown schedule '{v.use}'{did_you_mean(v.use, spec.schedules)}")
+                hint = library_hint("schedules", v.use, spec) or did_you_mean(v.use, spec.schedules)
+                raise owner.error(sub + ("use",), f"unknown schedule '{v.use}'{hint}")
             sched = spec.schedules[v.use]
             node = _schedule_expr(sched, consts)
         else:

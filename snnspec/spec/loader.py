@@ -150,6 +150,44 @@ def _resolve_include(name: str, base: FsPath, src: SourceFile, path: Path) -> Fs
     raise src.error(path, f"cannot find include '{name}'{hint} (looked beside {src.path} and in the standard library {display_path(lib)})")
 
 
+_LIBRARY_INDEX: dict[str, dict[str, str]] | None = None
+
+
+def _library_index() -> dict[str, dict[str, str]]:
+    """{section: {name: include name}} of every includable file of the standard library (read once)."""
+    global _LIBRARY_INDEX
+    if _LIBRARY_INDEX is None:
+        import yaml
+
+        index: dict[str, dict[str, str]] = {"neurons": {}, "rules": {}, "schedules": {}, "constants": {}}
+        lib = library_root()
+        for path in sorted(lib.rglob("*.yaml")) if lib.is_dir() else []:
+            try:
+                data = yaml.safe_load(path.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, yaml.YAMLError):  # pragma: no cover - a broken library file
+                continue
+            if not isinstance(data, dict) or "network" in data:
+                continue
+            include = str(path.relative_to(lib).with_suffix(""))
+            for section, names in index.items():
+                for name in data.get(section) or {}:
+                    names.setdefault(str(name), include)
+        _LIBRARY_INDEX = index
+    return _LIBRARY_INDEX
+
+
+def library_hint(section: str, name: str, spec: Spec) -> str:
+    """"; it is defined in lib/stdp.yaml — add 'lib/stdp' to include" when the standard library defines
+    ``name`` in a file the spec does not include; else ""."""
+    include = _library_index().get(section, {}).get(name)
+    if include is None:
+        return ""
+    path = library_root() / f"{include}.yaml"
+    if any(_key(FsPath(f)) == _key(path) for f in spec.files):
+        return ""
+    return f"; it is defined in {include}.yaml of the standard library — add '{include}' to include"
+
+
 def _merge(into: dict[str, Located[Any]], items: dict[str, Any], src: SourceFile, section: str, what: str) -> None:
     for name, value in items.items():
         if name in into:
