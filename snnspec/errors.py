@@ -1,14 +1,15 @@
 """Located diagnostics: every problem with a spec names file, line, column, field path and cause.
 
-A :class:`SpecError` carries one or more :class:`Diagnostic`; the CLI prints the first (and a count of the
-rest) as ``file:line:col: path: message`` and exits with status 2.
+A :class:`SpecError` carries one or more :class:`Diagnostic`; the CLI prints each (up to ``MAX_REPORTED``,
+in file order, then a count of the rest) as ``file:line:col: path: message`` and exits with status 2.
 """
 
 from __future__ import annotations
 
 import difflib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Iterable, Iterator, Sequence
 
 PathPart = str | int
 Path = tuple[PathPart, ...]
@@ -70,6 +71,36 @@ class SpecError(Exception):
     def __str__(self) -> str:
         if not self.diagnostics:
             return "invalid spec"
-        first = str(self.diagnostics[0])
-        more = len(self.diagnostics) - 1
-        return first + (f"\n  (and {more} more error{'s' if more > 1 else ''})" if more else "")
+        shown = [str(d) for d in self.diagnostics[:MAX_REPORTED]]
+        more = len(self.diagnostics) - len(shown)
+        return "\n".join(shown) + (f"\n  (and {more} more error{'s' if more > 1 else ''})" if more else "")
+
+
+#: how many errors one run reports (in file order); the rest are counted
+MAX_REPORTED = 20
+
+
+class Collector:
+    """Gathers the errors of independent items (each item's first) so that one run reports them all::
+
+        errors = Collector()
+        for item in items:
+            with errors.item():
+                check(item)
+        errors.raise_if_any()          # one SpecError, diagnostics ordered by file and position
+    """
+
+    def __init__(self) -> None:
+        self.diagnostics: list[Diagnostic] = []
+
+    @contextmanager
+    def item(self) -> Iterator[None]:
+        try:
+            yield
+        except SpecError as exc:
+            self.diagnostics.extend(exc.diagnostics)
+
+    def raise_if_any(self) -> None:
+        if self.diagnostics:
+            unique = list(dict.fromkeys(self.diagnostics))
+            raise SpecError(sorted(unique, key=lambda d: (d.file, d.line, d.col)))

@@ -74,13 +74,61 @@ def test_deep_nesting(tmp_path: Path) -> None:
     assert "deeper than" in msg
 
 
-def test_several_errors_are_counted(tmp_path: Path) -> None:
+def test_every_schema_error_is_reported(tmp_path: Path) -> None:
     p = tmp_path / "two.yaml"
     p.write_text("snnspec: 1\nnam: a\ndocs: b\n")
-    msg = error_of(str(p))
-    first, more = msg.splitlines()
+    first, second = error_of(str(p)).splitlines()
     assert first.endswith("two.yaml:2:1: nam: unknown field 'nam' (did you mean 'name'?)")
-    assert more.strip() == "(and 1 more error)"
+    assert second.endswith("two.yaml:3:1: docs: unknown field 'docs' (did you mean 'doc'?)")
+
+
+def test_every_error_of_definitions_and_of_the_network_is_reported_in_file_order(tmp_path: Path) -> None:
+    """One run names each broken definition (rules, neurons, schedules), then — in a spec whose definitions
+    are sound — each broken population and projection; lines in file order."""
+    p = tmp_path / "many.yaml"
+    p.write_text(
+        "snnspec: 1\n"
+        "rules:\n"
+        "  r1: {update: [W = W + bogus1]}\n"
+        "neurons:\n"
+        "  n1: {state: {v: 0.0}, update: [v = v + bogus2]}\n"
+        "  n2: {state: {v: 0.0}, update: [w = v]}\n"
+        "schedules:\n"
+        "  s1: {expr: t + bogus3}\n"
+    )
+    lines = error_of(str(p)).splitlines()
+    assert [ln.split(": ", 2)[1] for ln in lines] == ["rules.r1.update[0]", "neurons.n1.update[0]", "neurons.n2.update[0]", "schedules.s1.expr"]
+    q = tmp_path / "net.yaml"
+    q.write_text(
+        "snnspec: 1\n"
+        "include: [lib/neurons]\n"
+        "network:\n"
+        "  inputs: {x: {size: 2}}\n"
+        "  populations: {a: {model: lif, size: 2}, b: {model: lifx, size: 2}}\n"
+        "  readouts: {y: {model: lii, size: 2}}\n"
+        "  outputs: {y: y}\n"
+    )
+    lines = error_of(str(q)).splitlines()
+    assert len(lines) == 2 and "unknown neuron model 'lifx'" in lines[0] and "unknown neuron model 'lii'" in lines[1]
+    r = tmp_path / "proj.yaml"
+    r.write_text(
+        "snnspec: 1\n"
+        "include: [lib/neurons]\n"
+        "network:\n"
+        "  inputs: {x: {size: 2}}\n"
+        "  readouts: {y: {model: li, size: 2}}\n"
+        "  projections: [{from: xx, to: y}, {from: x, to: yy}, {from: x, to: y}]\n"
+        "  outputs: {y: y}\n"
+    )
+    lines = error_of(str(r)).splitlines()
+    assert len(lines) == 2 and "unknown source 'xx'" in lines[0] and "unknown target 'yy'" in lines[1]
+
+
+def test_past_twenty_errors_the_rest_are_counted(tmp_path: Path) -> None:
+    p = tmp_path / "lots.yaml"
+    p.write_text("snnspec: 1\nneurons:\n" + "".join(f"  n{i}: {{state: {{v: 0.0}}, update: [v = q{i}]}}\n" for i in range(25)))
+    lines = error_of(str(p)).splitlines()
+    assert len(lines) == 21 and lines[-1].strip() == "(and 5 more errors)"
 
 
 def test_long_expression_column(tmp_path: Path) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 
 import networkx as nx
 
-from snnspec.errors import Path, SpecError, did_you_mean, suggest
+from snnspec.errors import Collector, Path, SpecError, did_you_mean, suggest
 from snnspec.ir.nodes import FeedEdge, InputNode, ModulatorNode, ModuleNode, PopulationNode, ProjectionEdge, RouteEdge
 from snnspec.spec.check import Checked, InitDef, ParamDef, check_spec, constant, init_def
 from snnspec.spec.loader import Located, Spec, library_hint, load_spec
@@ -120,30 +120,38 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         where[name] = path
         g.add_node(name, ir=payload)
 
+    # Each phase checks every item and reports all their errors at once; a phase with errors stops the build
+    # before the next (whose checks would only repeat them: a projection to a population that failed).
+    errors = Collector()
+
     # inputs
     for name, inp in net.inputs.items():
-        fields = [(f.name, f.size, f.scale) for f in inp.fields]
-        if fields and sum(f[1] for f in fields) != inp.size:
-            total = sum(f[1] for f in fields)
-            raise ctx.error(("inputs", name, "fields"), f"the field sizes add up to {total}, but the input has size {inp.size}")
-        seen: set[str] = set()
-        for i, (fname, _, _) in enumerate(fields):
-            if fname in seen:
-                raise ctx.error(("inputs", name, "fields", i, "name"), f"field name '{fname}' is used twice")
-            seen.add(fname)
-        add(name, InputNode(name, inp.size, inp.history, fields), ("inputs", name))
+        with errors.item():
+            fields = [(f.name, f.size, f.scale) for f in inp.fields]
+            if fields and sum(f[1] for f in fields) != inp.size:
+                total = sum(f[1] for f in fields)
+                raise ctx.error(("inputs", name, "fields"), f"the field sizes add up to {total}, but the input has size {inp.size}")
+            seen: set[str] = set()
+            for i, (fname, _, _) in enumerate(fields):
+                if fname in seen:
+                    raise ctx.error(("inputs", name, "fields", i, "name"), f"field name '{fname}' is used twice")
+                seen.add(fname)
+            add(name, InputNode(name, inp.size, inp.history, fields), ("inputs", name))
 
     # populations and readouts
     for section, role in (("populations", "hidden"), ("readouts", "readout")):
         for name, pop in getattr(net, section).items():
-            if pop.model not in checked.neurons:
-                hint = library_hint("neurons", pop.model, ctx.spec) or suggest(pop.model, checked.neurons)
-                raise ctx.error((section, name, "model"), f"unknown neuron model '{pop.model}'{hint}")
-            model = checked.neurons[pop.model]
-            if role == "readout" and model.spiking:
-                raise ctx.error((section, name, "model"), f"a readout needs a non-spiking model; '{pop.model}' spikes (use a model without 'spike', or put it under populations)")
-            params = _override(ctx, (section, name, "params"), model.params, pop.params, f"neuron model '{pop.model}'")
-            add(name, PopulationNode(name, pop.size, model, params, role), (section, name))
+            with errors.item():
+                if pop.model not in checked.neurons:
+                    hint = library_hint("neurons", pop.model, ctx.spec) or suggest(pop.model, checked.neurons)
+                    raise ctx.error((section, name, "model"), f"unknown neuron model '{pop.model}'{hint}")
+                model = checked.neurons[pop.model]
+                if role == "readout" and model.spiking:
+                    raise ctx.error((section, name, "model"), f"a readout needs a non-spiking model; '{pop.model}' spikes (use a model without 'spike', or put it under populations)")
+                params = _override(ctx, (section, name, "params"), model.params, pop.params, f"neuron model '{pop.model}'")
+                add(name, PopulationNode(name, pop.size, model, params, role), (section, name))
+
+    errors.raise_if_any()
 
     # modules (shapes need their sources, which may be other modules: resolve in dependency order)
     pending = dict(net.modules)
@@ -170,36 +178,38 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
     # projections
     names: dict[str, int] = {}
     for i, proj in enumerate(net.projections):
-        path: Path = ("projections", i)
-        for end, ref in (("from", proj.source), ("to", proj.target)):
-            if ref not in where:
-                raise ctx.error(path + (end,), f"unknown {'source' if end == 'from' else 'target'} '{ref}'{suggest(ref, where)}")
-        src, dst = g.nodes[proj.source]["ir"], g.nodes[proj.target]["ir"]
-        if dst.kind != "population":
-            raise ctx.error(path + ("to",), f"a projection must end at a population or readout; '{proj.target}' is {'an' if dst.kind == 'input' else 'a'} {dst.kind}")
-        if src.kind == "input" and src.history > 1:
-            raise ctx.error(path + ("from",), f"input '{proj.source}' is a window of {src.history} frames; windows feed modules, not projections")
-        pname = proj.name or f"{proj.source}_{proj.target}"
-        if pname in names:
-            raise ctx.error(path + (("name",) if proj.name else ()), f"projection name '{pname}' is already used by projections[{names[pname]}]; give it a 'name'")
-        names[pname] = i
-        density, seed = 1.0, None
-        if not isinstance(proj.connectivity, str):
-            density, seed = proj.connectivity.p, proj.connectivity.seed
-        weight = init_def(ctx.located(path), ("weight",), proj.weight, ctx.checked.constants)
-        rule, rule_params = None, {}
-        if proj.rule is not None:
-            rname = proj.rule.name
-            if rname not in checked.rules:
-                hint = library_hint("rules", rname, ctx.spec) or suggest(rname, checked.rules)
-                raise ctx.error(path + ("rule",), f"unknown rule '{rname}'{hint}")
-            rule = checked.rules[rname]
-            if not rule.writes_weight:
-                raise ctx.error(path + ("rule",), f"rule '{rname}' never assigns W, so it cannot make a projection plastic (it is a fragment for 'extends')")
-            rule_params = _override(ctx, path + ("rule", "params"), rule.params, proj.rule.params, f"rule '{rname}'")
-        edge = ProjectionEdge(pname, proj.source, proj.target, src.out_size, dst.size, weight, proj.bias,
-                              proj.learnable, proj.delay, density, seed, rule, rule_params, index=i)
-        g.add_edge(proj.source, proj.target, key=pname, ir=edge)
+        with errors.item():
+            path: Path = ("projections", i)
+            for end, ref in (("from", proj.source), ("to", proj.target)):
+                if ref not in where:
+                    raise ctx.error(path + (end,), f"unknown {'source' if end == 'from' else 'target'} '{ref}'{suggest(ref, where)}")
+            src, dst = g.nodes[proj.source]["ir"], g.nodes[proj.target]["ir"]
+            if dst.kind != "population":
+                raise ctx.error(path + ("to",), f"a projection must end at a population or readout; '{proj.target}' is {'an' if dst.kind == 'input' else 'a'} {dst.kind}")
+            if src.kind == "input" and src.history > 1:
+                raise ctx.error(path + ("from",), f"input '{proj.source}' is a window of {src.history} frames; windows feed modules, not projections")
+            pname = proj.name or f"{proj.source}_{proj.target}"
+            if pname in names:
+                raise ctx.error(path + (("name",) if proj.name else ()), f"projection name '{pname}' is already used by projections[{names[pname]}]; give it a 'name'")
+            names[pname] = i
+            density, seed = 1.0, None
+            if not isinstance(proj.connectivity, str):
+                density, seed = proj.connectivity.p, proj.connectivity.seed
+            weight = init_def(ctx.located(path), ("weight",), proj.weight, ctx.checked.constants)
+            rule, rule_params = None, {}
+            if proj.rule is not None:
+                rname = proj.rule.name
+                if rname not in checked.rules:
+                    hint = library_hint("rules", rname, ctx.spec) or suggest(rname, checked.rules)
+                    raise ctx.error(path + ("rule",), f"unknown rule '{rname}'{hint}")
+                rule = checked.rules[rname]
+                if not rule.writes_weight:
+                    raise ctx.error(path + ("rule",), f"rule '{rname}' never assigns W, so it cannot make a projection plastic (it is a fragment for 'extends')")
+                rule_params = _override(ctx, path + ("rule", "params"), rule.params, proj.rule.params, f"rule '{rname}'")
+            edge = ProjectionEdge(pname, proj.source, proj.target, src.out_size, dst.size, weight, proj.bias,
+                                  proj.learnable, proj.delay, density, seed, rule, rule_params, index=i)
+            g.add_edge(proj.source, proj.target, key=pname, ir=edge)
+    errors.raise_if_any()
 
     for name, pop in net.populations.items():
         if not any(d["ir"].kind == "projection" for _, _, d in g.in_edges(name, data=True)):

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from snnspec.errors import Path, SpecError, did_you_mean, suggest
+from snnspec.errors import Collector, Path, SpecError, did_you_mean, suggest
 from snnspec.expr.diff import rename
 from snnspec.expr.evaluate import evaluate
 from snnspec.expr.integrate import integrate
@@ -498,9 +498,18 @@ def _schedule_expr(loc: Located[Any], consts: Mapping[str, float]) -> Node:
 def check_spec(spec: Spec) -> Checked:
     """Check all definitions reachable from the spec (library files included)."""
     consts = resolve_constants(spec)
-    rules = {n: check_rule(spec, n, consts) for n in spec.rules}
+    errors = Collector()  # every definition is checked; all their errors are reported together
+    rules: dict[str, RuleDef] = {}
+    for n in spec.rules:
+        with errors.item():
+            rules[n] = check_rule(spec, n, consts)
     rule_vars = {v: r.name for r in rules.values() for v, d in r.state.items() if d.scope == "synapse"}
-    neurons = {n: check_neuron(loc, rule_vars, consts) for n, loc in spec.neurons.items()}
+    neurons: dict[str, NeuronDef] = {}
+    for n, loc in spec.neurons.items():
+        with errors.item():
+            neurons[n] = check_neuron(loc, rule_vars, consts)
     for loc in spec.schedules.values():
-        _schedule_expr(loc, consts)
+        with errors.item():
+            _schedule_expr(loc, consts)
+    errors.raise_if_any()
     return Checked(spec, neurons, rules, consts)
