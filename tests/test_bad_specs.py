@@ -16,7 +16,7 @@ def _cases() -> list[tuple[str, str]]:
     rows = []
     for line in (CORPUS / "expected.txt").read_text().splitlines():
         name, message = line.split("\t", 1)
-        rows.append((name, message))
+        rows.append((name, message.replace("\\n", "\n")))  # a spec with several errors: one line each
     return rows
 
 

@@ -167,14 +167,28 @@ def pydantic_diagnostics(exc: ValidationError, root: type[BaseModel], src: Sourc
     data = _value_at(src.data, prefix)
     seen: dict[Path, Diagnostic] = {}
     ranked: list[tuple[int, Diagnostic]] = []
-    for err in exc.errors(include_url=False):
+    errors = exc.errors(include_url=False)
+    # a misspelt required key ('form:' for 'from:') is one mistake: report it at the misspelt key
+    missing = {_clean(tuple(e["loc"]), data)[0] for e in errors if e["type"] == "missing"}
+    misspelt: set[Path] = set()
+    for err in errors:
+        if err["type"] == "extra_forbidden":
+            path = _clean(tuple(err["loc"]), data)[0]
+            m = re.search(r"did you mean '([^']+)'", _message(err, root, data, path, False))
+            if m and path[:-1] + (m.group(1),) in missing:
+                misspelt.add(path[:-1] + (m.group(1),))
+    for err in errors:
         path, is_key = _clean(tuple(err["loc"]), data)
+        if err["type"] == "missing" and path in misspelt:
+            continue
         value = _value_at(data, path)
         # a mapping tried against the scalar branch of a union: the mapping branch's errors say more
         if err["type"] == "value_error" and isinstance(value, dict) and "got a mapping" in str(err.get("ctx", {}).get("error", "")):
             if any(e["type"] != "value_error" for e in exc.errors()):
                 continue
         msg = _message(err, root, data, path, is_key)
+        if err["type"] == "extra_forbidden" and (m := re.search(r"did you mean '([^']+)'", msg)) and path[:-1] + (m.group(1),) in misspelt:
+            msg = msg.replace("?)", f"? '{m.group(1)}' is required and missing)")
         full = prefix + path
         key_pos = is_key or err["type"] == "extra_forbidden"
         if err["type"] == "union_tag_invalid" and isinstance(value, dict) and "kind" in value:
