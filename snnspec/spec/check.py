@@ -389,6 +389,33 @@ def flatten_rule(spec: Spec, name: str, stack: tuple[str, ...] = ()) -> tuple[di
     return entries, updates
 
 
+def flatten_events(spec: Spec, name: str, stack: tuple[str, ...] = ()) -> list[tuple[Located[Rule], str, int, str]]:
+    """The ``on_pre`` then ``on_post`` statements of a rule and the rules it extends (bases first)."""
+    loc = spec.rules[name]
+    out: dict[str, list[tuple[Located[Rule], str, int, str]]] = {"on_pre": [], "on_post": []}
+    for base in loc.value.extends:
+        if base in spec.rules and base not in stack + (name,):
+            for item in flatten_events(spec, base, stack + (name,)):
+                out[item[1]].append(item)
+    for section in ("on_pre", "on_post"):
+        out[section].extend((loc, section, i, text) for i, text in enumerate(getattr(loc.value, section)))
+    return out["on_pre"] + out["on_post"]
+
+
+#: which spike gates an event block, and the target scopes it may change
+EVENTS = {"on_pre": ("s_pre", ("pre", "synapse")), "on_post": ("s_post", ("post", "synapse"))}
+
+
+def gate(eq: Equation, spike: str) -> Equation:
+    """``x = f`` run only where ``spike`` is 1: ``x = x + spike * (f - x)``; ``x += d`` is ``x + spike * d``."""
+    x, f, s = Sym(eq.target_col, eq.target), eq.expr, Sym(eq.target_col, spike)
+    if isinstance(f, Binary) and f.op in ("+", "-") and f.left == x:
+        expr: Node = Binary(f.col, f.op, x, Binary(f.col, "*", s, f.right))
+    else:
+        expr = Binary(f.col, "+", x, Binary(f.col, "*", s, Binary(f.col, "-", f, x)))
+    return Equation(eq.target, expr, eq.text, eq.target_col)
+
+
 def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None) -> RuleDef:
     loc = spec.rules[name]
     consts = consts if consts is not None else {"dt": 1.0}
@@ -436,8 +463,9 @@ def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None)
 
     eqs: list[RuleEquation] = []
     writes_weight = False
-    for owner, i, text in updates:
-        sub = ("update", i)
+    blocks = [(owner, "update", i, text) for owner, i, text in updates] + flatten_events(spec, name)
+    for owner, section, i, text in blocks:
+        sub = (section, i)
         eq = _equation(owner, sub, text)
         kind = kinds.get(eq.target)
         if kind not in ("state", "weight"):
@@ -449,6 +477,19 @@ def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None)
                 "counter": "cannot assign to the step counter 't'",
             }.get(kind or "", f"'{eq.target}' is not a state variable of rule '{name}'{did_you_mean(eq.target, state)}")
             raise owner.error(sub, why, col_offset=eq.target_col)
+        if section in EVENTS:
+            spike, allowed = EVENTS[section]
+            if eq.ode:
+                raise owner.error(sub, f"a differential equation belongs in 'update' (it runs every step), not in '{section}'", col_offset=eq.target_col)
+            if scopes[eq.target] not in allowed:
+                raise owner.error(
+                    sub,
+                    f"'{eq.target}' is {SCOPE_WORDS[scopes[eq.target]]}, but '{section}' runs per "
+                    f"{'pre' if section == 'on_pre' else 'post'}synaptic spike; change it in "
+                    f"'{'on_post' if section == 'on_pre' else 'on_pre'}' or 'update'",
+                    col_offset=eq.target_col,
+                )
+            eq = gate(eq, spike)
         eq = _integrate(owner, sub, eq, owner.value.method)
         rhs_scope = "projection"
         widest: Sym | None = None

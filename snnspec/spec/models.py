@@ -190,7 +190,8 @@ class Rule(Model):
 
     Built-in symbols: ``s_pre`` (pre), ``s_post`` (post), ``W`` (the synapse weight, assignable), ``t``
     (step counter from 1). ``extends`` merges other rules first (their entries, then these, by name;
-    their updates, then these)."""
+    their updates, then these). Each step runs ``update``, then ``on_pre`` gated by the presynaptic spikes,
+    then ``on_post`` gated by the postsynaptic ones (``x = f`` there is ``x = x + s * (f - x)``)."""
 
     doc: str = ""
     extends: list[Name] = []
@@ -199,6 +200,8 @@ class Rule(Model):
     modulators: dict[Name, Modulator] = {}
     schedules: dict[Name, ScheduleRef] = {}
     update: list[Expr] = []
+    on_pre: list[Expr] = Field([], description="statements run when the presynaptic neuron spiked this step")
+    on_post: list[Expr] = Field([], description="statements run when the postsynaptic neuron spiked this step")
     method: Literal["exact", "euler"] = Field("exact", description="how 'dx/dt = f' equations in update are integrated")
 
 
