@@ -1,4 +1,4 @@
-"""The ``snnspec`` command line: validate, compile and schema (training and the rest arrive with their issues).
+"""The ``snnspec`` command line: validate, compile, run and schema (training and the rest arrive with their issues).
 
 Exit codes: 0 success, 2 invalid spec or usage, 1 an internal error (a bug: please report it). Set
 ``SNNSPEC_DEBUG=1`` to see the traceback of an internal error.
@@ -123,6 +123,46 @@ def compile_(
         for note in notes:
             typer.echo(f"note: {note}", err=True)
         typer.echo(f"wrote {', '.join(str(p) for p in written)}")
+
+    body()
+
+
+@app.command("run")
+def run_(
+    spec: SpecArg,
+    steps: Annotated[int, typer.Option("--steps", "-n", min=1, help="how many steps to simulate")] = 1000,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="output folder (default: runs/<spec name>)")] = None,
+    batch: Annotated[int, typer.Option("--batch", min=1, help="independent samples run side by side")] = 1,
+    backend: Annotated[str, typer.Option("--backend", "-b", metavar="NAME", help="torch or fixed (float reference of the fixed-point programs)")] = "torch",
+    state: Annotated[list[str], typer.Option("--state", "-s", metavar="POP.VAR", help="also record this state variable after every step (repeatable), e.g. a.v")] = [],
+    seed: Annotated[int, typer.Option("--seed", help="seed of the initial weights")] = 0,
+) -> None:
+    """Simulate a network from its spec alone (every input needs a 'source': poisson, constant or step) and
+    write DIR/run.npz: the spikes of every spiking population (spikes.<pop>), every output (out.<name>), the
+    chosen states (state.<pop>.<var>), all [steps, batch, size], and t_ms."""
+
+    @_guard
+    def body() -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        from snnspec.api import BACKENDS
+        from snnspec.simulate import save, simulate
+
+        if backend not in BACKENDS:
+            _fail(f"error: unknown backend '{backend}' (available: {', '.join(BACKENDS)})")
+        columns = (TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        with Progress(*columns, transient=True, disable=not sys.stderr.isatty()) as bar:
+            task = bar.add_task("run", total=steps)
+            record = simulate(spec, steps, batch=batch, backend=backend, seed=seed, states=state,
+                              progress=lambda n: bar.advance(task, n))
+        folder = out if out is not None else Path("runs") / spec.stem
+        target = save(record, folder)
+        dt_ms = float(record["t_ms"][0])
+        for key, value in record.items():
+            if key.startswith("spikes."):
+                rate = value.mean() * 1000.0 / dt_ms
+                typer.echo(f"{key[7:]}: {value.shape[2]} neurons, {rate:.2f} Hz mean rate")
+        typer.echo(f"wrote {target} ({', '.join(k for k in record if k != 't_ms')}; {steps} steps of {dt_ms:g} ms)")
 
     body()
 

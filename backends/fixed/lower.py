@@ -940,7 +940,8 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         "masks": masks,
         "modules": {m.name: m.to_dict() for m in modules.values()},
         "state": state,
-        "inputs": {i.name: {"size": i.size, "history": i.history} for i in inputs.values()},
+        "inputs": {i.name: {"size": i.size, "history": i.history, **({"source": i.source} if i.source else {})}
+                   for i in inputs.values()},
         "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
         "formats": {k: f.to_dict() for k, f in prof.used.items()},
         "rounding": prof.rounding,

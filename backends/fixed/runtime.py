@@ -17,7 +17,9 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from snnspec import io_checks
+from snnspec import sources
 from snnspec.initializers import connectivity_mask, conv_history_params, draw, mlp_params
+from snnspec.sources import hash32
 
 M32 = 0xFFFFFFFF
 
@@ -85,18 +87,6 @@ def imatmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     bf = b if b.dtype == np.float64 else b.astype(np.float64)
     out = np.matmul(af[:, None, :], bf)[:, 0] if b.ndim == 3 else af @ bf
     return out.astype(np.int64)
-
-
-def hash32(seed: int, site: int, t: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """A counter-based 32-bit hash of (seed, site, t, idx), in int64 without overflow: every multiplier is
-    below 2**31 and every operand below 2**32."""
-    h = (seed * 0x9E3779B1 + site * 0x85EBCA77 + (t & M32) * 0x7FEB352D + idx) & M32
-    h ^= h >> 16
-    h = (h * 0x7FEB352D) & M32
-    h ^= h >> 15
-    h = (h * 0x2C1B3C6D) & M32
-    h ^= h >> 16
-    return h
 
 
 def sround(x: Any, k: int, site: int, rng: tuple[int, np.ndarray]) -> np.ndarray:
@@ -306,19 +296,43 @@ class Runtime:
             raise KeyError(f"unknown outputs {sorted(unknown)}; this network has {self.output_names}")
         return names
 
+    def _add_sources(self, inputs: Mapping[str, Any], state: Mapping[str, Any], steps: int | None) -> dict[str, Any]:
+        """``inputs`` plus the sourced inputs it lacks (``snnspec.sources``): ``steps`` steps ``[T, B, size]``,
+        or one step ``[B, size]`` for None; drawn from the rows' step counters ``state["t"]``."""
+        names = sources.sourced(self.META["inputs"])
+        if all(k in inputs for k in names):
+            return dict(inputs)
+        if "t" not in state:
+            raise KeyError("the state has no step counter 't'; pass the state of init_state(batch)")
+        t = state["t"]
+        t0 = np.asarray(t.cpu() if hasattr(t, "cpu") else t, dtype=np.int64)
+        gen = sources.fill(self.META["inputs"], inputs, t0, steps or 1)
+        return {**inputs, **({k: v[0] for k, v in gen.items()} if steps is None else gen)}
+
+    def _given_steps(self, inputs: Mapping[str, Any], steps: int | None) -> int:
+        """T of a window: ``steps``, or the leading size of the inputs given."""
+        if steps is not None:
+            return int(steps)
+        for v in inputs.values():
+            return int(np.shape(v)[0]) if not hasattr(v, "shape") else int(v.shape[0])
+        raise ValueError("this network draws every input itself (inputs.*.source): pass steps=T to run()")
+
     def step(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """One step: ``inputs[name]`` is ``[B, ...]`` float; returns float outputs ``[B, size]`` and the state.
         ``outputs`` limits what is computed beyond the dynamics (e.g. not the critic)."""
+        inputs = self._add_sources(inputs, state, None)
         X = {k: np.asarray(v, dtype=np.float64) for k, v in inputs.items()}
         names = self._checked_names(X, outputs, state)
         out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
         return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 
-    def run(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None
-            ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """A window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state."""
+    def run(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None,
+            steps: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """A window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state.
+        Inputs with a source are drawn when not given (``steps``: T when no input is given)."""
         need = list(self.output_names if outputs is None else outputs)
+        inputs = self._add_sources(inputs, state, self._given_steps(inputs, steps))
         T = self._window_steps(inputs)
         st = dict(state)
         outs: dict[str, list[np.ndarray]] = {k: [] for k in need}

@@ -328,9 +328,9 @@ class Runtime(torch.nn.Module, rtt.Runtime):
         self.P = self.quantised()
         return super().step(inputs, state, outputs)
 
-    def run(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
-            ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
-        return super().run(inputs, state, outputs)
+    def run(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None,
+            steps: int | None = None) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
+        return super().run(inputs, state, outputs, steps)
 
     def forward(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
                 ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:

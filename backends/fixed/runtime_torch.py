@@ -241,14 +241,15 @@ class Runtime(nprt.Runtime):
     # -- running --------------------------------------------------------------------------------
     def step(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
-        X = {k: _t(v, F64) for k, v in inputs.items()}
+        X = {k: _t(v, F64) for k, v in self._add_sources(inputs, state, None).items()}
         names = self._checked_names(X, outputs, state)
         out, st = self._step(self.P, X, dict(state), self.stats, {self.META["outputs"][n] for n in names})
         return ({k: v for k, v in out.items() if k in names} if outputs is not None else out), st
 
-    def run(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None
-            ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
+    def run(self, inputs: Mapping[str, Any], state: Mapping[str, torch.Tensor], outputs: Iterable[str] | None = None,
+            steps: int | None = None) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:  # type: ignore[override]
         need = list(self.output_names if outputs is None else outputs)
+        inputs = self._add_sources(inputs, state, self._given_steps(inputs, steps))
         T = self._window_steps(inputs)
         st = dict(state)
         outs: dict[str, list[torch.Tensor]] = {k: [] for k in need}

@@ -886,7 +886,8 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         "masks": net.masks,
         "modules": modules_meta,
         "state": net.state,
-        "inputs": {i.name: {"size": i.size, "history": i.history} for i in ir.nodes("input")},
+        "inputs": {i.name: {"size": i.size, "history": i.history, **({"source": i.source} if i.source else {})}
+                   for i in ir.nodes("input")},
         "needed_inputs": needed_inputs,
         "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
         "probes": sorted(p.name for p in pops.values()),

@@ -8,6 +8,7 @@ is raised at the field that caused it.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -136,7 +137,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
                 if fname in seen:
                     raise ctx.error(("inputs", name, "fields", i, "name"), f"field name '{fname}' is used twice")
                 seen.add(fname)
-            add(name, InputNode(name, inp.size, inp.history, fields), ("inputs", name))
+            add(name, InputNode(name, inp.size, inp.history, fields, source=_source(ctx, name, inp)), ("inputs", name))
 
     # populations and readouts
     for section, role in (("populations", "hidden"), ("readouts", "readout")):
@@ -229,6 +230,42 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         outputs[oname] = {"node": ref, "size": node.out_size}
     g.graph["outputs"] = outputs
     return g
+
+
+def _source(ctx: _Ctx, name: str, inp: Any) -> dict[str, Any] | None:
+    """An input's source with its numbers resolved (constants, dt): what ``snnspec/sources.py`` draws."""
+    src = inp.source
+    if src is None:
+        return None
+    path: Path = ("inputs", name, "source")
+    loc = ctx.located(path)
+    env = ctx.checked.constants
+    dt = env["dt"]
+    if inp.history > 1:
+        raise ctx.error(path, f"an input with a source gives one frame per step; '{name}' has history {inp.history}", key=True)
+    if src.poisson is not None:
+        rates = src.poisson.rate if isinstance(src.poisson.rate, list) else [src.poisson.rate]
+        sub: Path = ("poisson", "rate")
+        if isinstance(src.poisson.rate, list) and len(rates) != inp.size:
+            raise loc.error(sub, f"{len(rates)} rates for an input of size {inp.size}: give one rate, or one per input")
+        probs = []
+        for i, r in enumerate(rates):
+            at = sub + ((i,) if isinstance(src.poisson.rate, list) else ())
+            hz = constant(loc, at, r, env)
+            if hz < 0 or hz * dt / 1000.0 > 1.0:
+                raise loc.error(at, f"a rate of {hz:g} Hz at dt = {dt:g} ms is not a spike probability per step "
+                                    f"(rate * dt / 1000 = {hz * dt / 1000:g}; it must lie in [0, 1])")
+            probs.append(hz * dt / 1000.0)
+        return {"kind": "poisson", "p": probs, "shared": src.poisson.shared, "seed": src.poisson.seed}
+    if src.constant is not None:
+        return {"kind": "constant", "value": constant(loc, ("constant", "value"), src.constant.value, env)}
+    st = src.step
+    assert st is not None
+    start, stop = (constant(loc, ("step", k), getattr(st, k), env) for k in ("start", "stop"))
+    if not start < stop:
+        raise loc.error(("step", "stop"), f"stop ({stop:g} ms) must come after start ({start:g} ms)")
+    return {"kind": "step", "value": constant(loc, ("step", "value"), st.value, env), "start": start,
+            "stop": None if math.isinf(stop) else stop, "dt": dt}
 
 
 def _module(ctx: _Ctx, g: nx.MultiDiGraph, name: str, mod: Any) -> ModuleNode:

@@ -21,14 +21,18 @@ class InputNode:
     history: int = 1
     fields: list[tuple[str, int, float]] = field(default_factory=list)
     kind: str = "input"
+    source: dict[str, Any] | None = None  # resolved numbers (``snnspec/sources.py`` draws from it)
 
     @property
     def out_size(self) -> int:
         return self.size * self.history
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "size": self.size, "history": self.history,
-                "fields": [{"name": n, "size": s, "scale": c} for n, s, c in self.fields]}
+        d = {"kind": self.kind, "size": self.size, "history": self.history,
+             "fields": [{"name": n, "size": s, "scale": c} for n, s, c in self.fields]}
+        if self.source is not None:
+            d["source"] = self.source
+        return d
 
 
 @dataclass

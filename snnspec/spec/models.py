@@ -221,13 +221,54 @@ class InputField(Model):
     doc: str = ""
 
 
+class PoissonSource(Model):
+    """Spikes: each input fires in a step with probability rate·dt (rate in Hz, dt in ms), independently per
+    input and step (``shared``: one draw per step for all inputs, identical trains), from a counter-based
+    generator seeded by ``seed``."""
+
+    rate: Value | list[Value]
+    shared: bool = False
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+
+
+class ConstantSource(Model):
+    """The same value on every input, every step."""
+
+    value: Value
+
+
+class StepSource(Model):
+    """``value`` on every input while start <= t·dt < stop (ms), 0 otherwise."""
+
+    value: Value
+    start: Value = 0.0
+    stop: Value = float("inf")
+
+
+class Source(Model):
+    """What drives an input when the spec runs on its own: exactly one of poisson, constant, step."""
+
+    poisson: PoissonSource | None = None
+    constant: ConstantSource | None = None
+    step: StepSource | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> "Source":
+        given = [k for k in ("poisson", "constant", "step") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"a source is exactly one of poisson, constant, step; got {', '.join(given) or 'none'}")
+        return self
+
+
 class Input(Model):
     """An external input vector. ``fields`` name its parts in order (their sizes add up to ``size``);
-    ``history`` > 1 makes it a window of the last ``history`` frames."""
+    ``history`` > 1 makes it a window of the last ``history`` frames. With a ``source`` the network makes
+    the input itself (it may still be passed, e.g. to replay recorded spikes)."""
 
     size: Size
     fields: list[InputField] = []
     history: Annotated[int, Field(ge=1, le=100_000)] = 1
+    source: Source | None = None
     doc: str = ""
 
 
