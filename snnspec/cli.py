@@ -91,7 +91,7 @@ def validate(
 def compile_(
     spec: SpecArg,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="output folder (default: build/<spec name>)")] = None,
-    png: Annotated[bool, typer.Option("--png/--no-png", help="draw the graph to graph.png")] = True,
+    png: Annotated[Optional[bool], typer.Option("--png/--no-png", help="draw the graph to graph.png (default: when Graphviz is installed; --png falls back to matplotlib)", show_default=False)] = None,
     backend: Annotated[list[str], typer.Option("--backend", "-b", metavar="NAME", help="generate code for this backend (repeatable): torch, fixed (also writes the quantisation report)")] = ["torch"],
 ) -> None:
     """Compile a network spec: write the IR (ir.json, graph.dot, graph.png), summary.txt and, per backend,

@@ -121,7 +121,10 @@ def test_png_without_graphviz(sma, tmp_path: Path, monkeypatch: pytest.MonkeyPat
     import shutil
 
     monkeypatch.setattr(shutil, "which", lambda _name: None)
-    _, _, notes = write_outputs(sma, tmp_path / "mpl")
+    written, _, notes = write_outputs(sma, tmp_path / "auto")  # by default: no picture, and a note saying so
+    assert "graph.png" not in {p.name for p in written} and not (tmp_path / "auto" / "graph.png").exists()
+    assert notes and "graphviz 'dot' not found" in notes[0] and "--png" in notes[0]
+    _, _, notes = write_outputs(sma, tmp_path / "mpl", png=True)  # asked for: drawn with matplotlib
     assert (tmp_path / "mpl" / "graph.png").read_bytes()[:4] == b"\x89PNG"
     assert notes and "matplotlib" in notes[0]
 

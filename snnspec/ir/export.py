@@ -170,8 +170,10 @@ def write_text(path: Path, text: str) -> None:
         raise
 
 
-def write_outputs(ir: IR, folder: Path, png: bool = True) -> tuple[list[Path], str, list[str]]:
-    """Write ir.json, graph.dot, summary.txt (and graph.png) into ``folder``."""
+def write_outputs(ir: IR, folder: Path, png: bool | None = None) -> tuple[list[Path], str, list[str]]:
+    """Write ir.json, graph.dot, summary.txt (and graph.png) into ``folder``. ``png``: True draws it (with
+    matplotlib when Graphviz is missing), False never, None (the default) only when Graphviz is installed —
+    the matplotlib fallback costs more than the rest of a compile."""
     from snnspec.errors import Diagnostic, SpecError
 
     if folder.exists() and not folder.is_dir():
@@ -187,7 +189,10 @@ def write_outputs(ir: IR, folder: Path, png: bool = True) -> tuple[list[Path], s
     for name, text in (("ir.json", json.dumps(to_json_dict(ir), indent=1) + "\n"), ("graph.dot", dot_text), ("summary.txt", summary + "\n")):
         write_text(folder / name, text)
         written.append(folder / name)
-    if png:
+    if png is None and shutil.which("dot") is None:
+        notes.append("graph.png not drawn: graphviz 'dot' not found (install graphviz, or pass --png to draw it with matplotlib)")
+        png = False
+    if png is None or png:
         note = write_png(ir, dot_text, folder / "graph.png")
         if note:
             notes.append(note)
