@@ -13,6 +13,7 @@ from typing import Any
 from snnspec import host_memory
 from snnspec.ir.build import IR, build_ir
 
+#: the built-in backends; ``snnspec.backend.names()`` lists installed ones too
 BACKENDS = ("torch", "fixed")
 
 
@@ -21,16 +22,10 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SNNSPEC_CACHE") or Path.home() / ".cache" / "snnspec")
 
 
-def _backend(name: str):
-    if name == "torch":
-        from snnspec.backends.torch import lower
+def _backend(name: str) -> Any:
+    from snnspec import backend
 
-        return lower
-    if name == "fixed":
-        from snnspec.backends.fixed import lower as fixed_lower
-
-        return fixed_lower
-    raise ValueError(f"unknown backend {name!r}; available: {', '.join(BACKENDS)}")
+    return backend.get(name)
 
 
 #: Compiler modules outside the backends that shape generated code (the IR itself is hashed as data).
@@ -40,9 +35,8 @@ _SHARED_SOURCES = ("codegen.py", "errors.py", "expr", "ir", "spec")
 def digest_sources(backend: str) -> list[Path]:
     """Every file whose change can change ``backend``'s generated code: the backend's whole package (lowering,
     templates, the C printers whose output the generated module embeds, runtimes) and the shared compiler."""
-    mod = _backend(backend)
     here = Path(__file__).parent
-    files = [p for p in Path(mod.__file__).parent.rglob("*") if p.suffix in (".py", ".j2")]
+    files = [p for p in Path(_backend(backend).package).rglob("*") if p.suffix in (".py", ".j2")]
     for name in _SHARED_SOURCES:
         path = here / name
         files += [path] if path.is_file() else list(path.rglob("*.py"))
@@ -79,7 +73,7 @@ def digest(ir: IR, backend: str, options: dict[str, Any] | None = None) -> str:
 def generate_code(ir: IR, backend: str = "torch", **options: Any) -> tuple[str, str]:
     """(source text, digest) of ``ir`` for ``backend`` with code-generation ``options``."""
     d = digest(ir, backend, options)
-    return _backend(backend).generate(ir, digest=d, **options), d
+    return _backend(backend).generate(ir, d, **options), d
 
 
 def _import(path: Path, name: str) -> Any:
@@ -110,7 +104,8 @@ def load_module(ir: IR, backend: str = "torch", **options: Any) -> Any:
 
 
 def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any = "cpu", seed: int = 0, **options: Any) -> Any:
-    """Compile ``spec`` for ``backend`` and build the model.
+    """Compile ``spec`` for ``backend`` (any registered one, ``snnspec/backend.py``) and build the model; the
+    backend's ``split_options`` checks ``options``.
 
     Torch options: ``dtype`` (default float32); ``surrogate`` (override every model's surrogate; ``"smooth"``
     runs the sigmoid forward and keeps the gradient through resets, so gradients are exact: for checks);
@@ -123,35 +118,10 @@ def load(spec: str | os.PathLike[str] | IR, backend: str = "torch", device: Any 
     On the CPU this also raises glibc's malloc thresholds for the process (:mod:`snnspec.host_memory`);
     ``SNNSPEC_KEEP_FREED_MEMORY=0`` keeps the defaults."""
     ir = spec if isinstance(spec, IR) else build_ir(spec)
+    be = _backend(backend)
+    gen, model_options = be.split_options(ir, options)
     if (backend == "fixed" or str(device).startswith("cpu")) and host_memory.enabled_by_environment():
         host_memory.keep_freed_memory()  # no page faults on every window's fresh tensors (see host_memory)
-    if backend == "fixed":  # options: mode ("fixed", or "float": the float64 NumPy reference), constants (float mode),
-        # array ("numpy", or "torch": the same integer program on int64 torch tensors, the Torch integer emulation;
-        # or "qat": the same program on float64 tensors with straight-through rounding, an nn.Module for QAT)
-        from snnspec.backends.fixed.lower import profile_key
-
-        gen = {"mode": options.pop("mode", "fixed"), "profile": profile_key(ir)}  # the profile is in the cache key
-        if "constants" in options:
-            gen["constants"] = options.pop("constants")
-        array = options.pop("array", "numpy")
-        if array != "numpy":  # only named when not the default: the NumPy target's cache key is unchanged
-            gen["array"] = array
-        if options:
-            raise TypeError(f"unknown options {sorted(options)}")
-        model = load_module(ir, backend, **gen).Network(seed=seed)
-        model.ir = ir
-        return model
-    surrogate = options.pop("surrogate", None)
-    batched = bool(options.pop("batched", True))
-    module = load_module(ir, backend, exact=surrogate == "smooth", batched=batched)
-    import torch
-
-    ckpt = options.pop("checkpoint_steps", None)
-    model = module.Network(device=device, dtype=options.pop("dtype", torch.float32), seed=seed, surrogate=surrogate,
-                           compile=bool(options.pop("compile", False)))
-    if options:
-        raise TypeError(f"unknown options {sorted(options)}")
-    if ckpt is not None:
-        model.checkpoint_steps = int(ckpt)
+    model = be.build(load_module(ir, backend, **gen), ir, device, seed, **model_options)
     model.ir = ir
     return model

@@ -92,20 +92,21 @@ def compile_(
     spec: SpecArg,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="output folder (default: build/<spec name>)")] = None,
     png: Annotated[Optional[bool], typer.Option("--png/--no-png", help="draw the graph to graph.png (default: when Graphviz is installed; --png falls back to matplotlib)", show_default=False)] = None,
-    backend: Annotated[list[str], typer.Option("--backend", "-b", metavar="NAME", help="generate code for this backend (repeatable): torch, fixed (also writes the quantisation report)")] = ["torch"],
+    backend: Annotated[list[str], typer.Option("--backend", "-b", metavar="NAME", help="generate code for this backend (repeatable): torch, fixed (also writes the quantisation report), or an installed one")] = ["torch"],
 ) -> None:
     """Compile a network spec: write the IR (ir.json, graph.dot, graph.png), summary.txt and, per backend,
     the generated code (torch/<name>.py) to the folder."""
 
     @_guard
     def body() -> None:
-        from snnspec.api import BACKENDS, generate_code
+        from snnspec import backend as backends
+        from snnspec.api import generate_code
         from snnspec.ir.build import build_ir
         from snnspec.ir.export import write_outputs, write_text
 
         for b in backend:
-            if b not in BACKENDS:
-                _fail(f"error: unknown backend '{b}' (available: {', '.join(BACKENDS)})")
+            if b not in backends.names():
+                _fail(f"error: unknown backend '{b}' (available: {', '.join(backends.names())})")
         ir = build_ir(spec)
         folder = out if out is not None else Path("build") / ir.name
         written, summary, notes = write_outputs(ir, folder, png=png)
@@ -115,10 +116,7 @@ def compile_(
             target = folder / b / f"{ir.name}.py"
             write_text(target, code)
             written.append(target)
-            if b == "fixed":  # the quantisation report of a calibration run (NumPy only)
-                from snnspec.backends.fixed.runtime import write_report
-
-                written += write_report(ir, folder / b)
+            written += backends.get(b).compile_outputs(ir, folder / b)  # e.g. fixed: the quantisation report
         typer.echo(summary)
         for note in notes:
             typer.echo(f"note: {note}", err=True)

@@ -28,7 +28,7 @@ def test_every_module_used_by_code_generation_is_hashed(backend: str) -> None:
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, cwd=ROOT)
     used = {Path(p).resolve() for p in json.loads(out.stdout.strip().splitlines()[-1])}
-    driver = {ROOT / "snnspec" / n for n in ("__init__.py", "api.py", "host_memory.py")} | {ROOT / "backends" / "__init__.py"}
+    driver = {ROOT / "snnspec" / n for n in ("__init__.py", "api.py", "backend.py", "host_memory.py")} | {ROOT / "backends" / "__init__.py"}
     hashed = {p.resolve() for p in api.digest_sources(backend)}
     missing = sorted(str(p.relative_to(ROOT)) for p in used - driver - hashed)
     assert not missing, missing
