@@ -34,7 +34,7 @@ from snnspec.sim.observations import quat_rotate_inverse
 from snnspec.sim.rsl_rl_env import RslRlVecEnv
 
 
-def train_cfg() -> dict:
+def train_cfg(init_std: float = 1.0) -> dict:
     mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": True}
     return {
         "num_steps_per_env": 24,
@@ -42,7 +42,7 @@ def train_cfg() -> dict:
         "obs_groups": dict(RslRlVecEnv.OBS_GROUPS),
         "actor": {
             "class_name": "MLPModel", **mlp,
-            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar"},
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": init_std, "std_type": "scalar"},
         },
         "critic": {"class_name": "MLPModel", **mlp},
         "algorithm": {
@@ -182,6 +182,7 @@ def main() -> None:
     ap.add_argument("--max-samples", type=float, default=float("inf"))
     ap.add_argument("--keep-going", action="store_true", help="do not stop at the first walk")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--init-std", type=float, default=1.0, help="initial action noise std (legged_gym: 1.0)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
     ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
@@ -199,7 +200,7 @@ def main() -> None:
         probe(args.probe, cfg, args.eval_seed)
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
-    runner = OnPolicyRunner(venv, train_cfg(), log_dir=None, device="cpu")
+    runner = OnPolicyRunner(venv, train_cfg(args.init_std), log_dir=None, device="cpu")
     timer = StepTimer(venv)
     log = TeeLog(args.log)
     per_iter = args.num_envs * 24
