@@ -59,3 +59,9 @@ network:
     - {from: exc, to: rate, weight: {dist: constant, value: 0.05}, learnable: false}
   outputs:
     rate: rate
+
+quantization:                           # for -b fixed: STDP steps of 1e-4 need more than the default 8 fraction bits
+  constant: {bits: 16}                  # decays exp(-dt/20) to 0.01 % instead of 2 %
+  variables:
+    syn.Apre: {bits: 24, frac: 20}
+    syn.Apost: {bits: 24, frac: 20}

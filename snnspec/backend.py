@@ -10,6 +10,7 @@ A backend is an object with
     generate(ir, digest, **gen)  -> the source text of the generated module
     build(module, ir, device, seed, **model)   -> the model, from the imported generated module
     compile_outputs(ir, folder)  -> extra files ``snnspec compile`` writes beside the code (may be [])
+    warnings(ir)                 -> (optional) messages ``snnspec compile`` prints as warnings
 
 Backends are registered under the entry-point group ``snnspec.backends`` (``name = "module:object"``); the
 two built-in ones are also known without installation metadata. A third-party package adds one with

@@ -117,6 +117,8 @@ def compile_(
             write_text(target, code)
             written.append(target)
             written += backends.get(b).compile_outputs(ir, folder / b)  # e.g. fixed: the quantisation report
+            for message in getattr(backends.get(b), "warnings", lambda _ir: [])(ir):
+                typer.echo(f"warning ({b}): {message}", err=True)
         typer.echo(summary)
         for note in notes:
             typer.echo(f"note: {note}", err=True)

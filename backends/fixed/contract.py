@@ -6,6 +6,10 @@ from pathlib import Path
 from typing import Any
 
 
+class QuantisationWarning(UserWarning):
+    """A rule or model term that the fixed-point formats of the spec make ineffective or inexact."""
+
+
 class FixedBackend:
     name = "fixed"
     summary = "integer NumPy code with the bit widths the spec declares (and its float64 reference)"
@@ -35,13 +39,31 @@ class FixedBackend:
         return generate(ir, digest=digest, **options)
 
     def build(self, module: Any, ir: Any, device: Any, seed: int, **options: Any) -> Any:
+        import warnings
+
+        if module.Network.META.get("mode") == "fixed":
+            from snnspec.backends.fixed.quant_check import warnings_of
+
+            for message in warnings_of(ir, module.Network.META["formats"]):
+                warnings.warn(message, QuantisationWarning, stacklevel=3)
         return module.Network(seed=seed)
+
+    def warnings(self, ir: Any) -> list[str]:
+        """What quantisation silently breaks in ``ir`` (``quant_check.py``): increments that round to zero,
+        decays that round to 1, time constants moved by more than 1 %."""
+        from snnspec.backends.fixed.quant_check import warnings_of
+
+        return warnings_of(ir)
 
     def compile_outputs(self, ir: Any, folder: Path) -> list[Path]:
         """The quantisation report of a calibration run (NumPy)."""
+        import warnings
+
         from snnspec.backends.fixed.runtime import write_report
 
-        return write_report(ir, folder)
+        with warnings.catch_warnings():  # the calibration run loads the model: its warnings are printed by compile
+            warnings.simplefilter("ignore", QuantisationWarning)
+            return write_report(ir, folder)
 
 
 BACKEND = FixedBackend()

@@ -244,6 +244,17 @@ class Runtime:
             return {k: v.copy() for k, v in self.P.items()}
         return {k: dequantise(v, fmts[k]["frac"]) for k, v in self.P.items() if k in fmts}
 
+    def float_state(self, state: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """A state as the floats it stands for (each variable's integers / 2^frac; the counter ``t`` as is):
+        for inspecting a fixed-point run next to a float one."""
+        fmts = {s["name"]: s.get("format") for s in self.META["state"]}
+        out: dict[str, np.ndarray] = {}
+        for k, v in state.items():
+            a = np.asarray(v.cpu() if hasattr(v, "cpu") else v)
+            f = fmts.get(k)
+            out[k] = a.copy() if k == "t" or not self.fixed or f is None else dequantise(a, f["frac"])
+        return out
+
     @property
     def input_sizes(self) -> dict[str, int]:
         return {k: v["size"] for k, v in self.META["inputs"].items()}
