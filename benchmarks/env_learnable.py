@@ -34,7 +34,7 @@ from snnspec.sim.observations import quat_rotate_inverse
 from snnspec.sim.rsl_rl_env import RslRlVecEnv
 
 
-def train_cfg(init_std: float = 1.0) -> dict:
+def train_cfg(init_std: float = 1.0, schedule: str = "adaptive") -> dict:
     mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": True}
     return {
         "num_steps_per_env": 24,
@@ -48,7 +48,7 @@ def train_cfg(init_std: float = 1.0) -> dict:
         "algorithm": {
             "class_name": "PPO", "num_learning_epochs": 5, "num_mini_batches": 4, "clip_param": 0.2,
             "gamma": 0.99, "lam": 0.95, "value_loss_coef": 1.0, "entropy_coef": 0.01, "learning_rate": 1e-3,
-            "max_grad_norm": 1.0, "use_clipped_value_loss": True, "schedule": "adaptive", "desired_kl": 0.01,
+            "max_grad_norm": 1.0, "use_clipped_value_loss": True, "schedule": schedule, "desired_kl": 0.01,
         },
         "multi_gpu": None,
         "check_for_nan": True,
@@ -183,6 +183,8 @@ def main() -> None:
     ap.add_argument("--keep-going", action="store_true", help="do not stop at the first walk")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--init-std", type=float, default=1.0, help="initial action noise std (legged_gym: 1.0)")
+    ap.add_argument("--schedule", choices=("adaptive", "fixed"), default="adaptive",
+                    help="learning rate: adaptive to KL 0.01 (legged_gym) or fixed at 1e-3")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
     ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
@@ -200,7 +202,7 @@ def main() -> None:
         probe(args.probe, cfg, args.eval_seed)
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
-    runner = OnPolicyRunner(venv, train_cfg(args.init_std), log_dir=None, device="cpu")
+    runner = OnPolicyRunner(venv, train_cfg(args.init_std, args.schedule), log_dir=None, device="cpu")
     timer = StepTimer(venv)
     log = TeeLog(args.log)
     per_iter = args.num_envs * 24
