@@ -188,6 +188,8 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
     ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
+    ap.add_argument("--resume", type=Path, default=None, metavar="CKPT",
+                    help="continue from a checkpoint of --save (actor, critic, optimizer; samples count from it)")
     ap.add_argument("--probe", type=Path, default=None, metavar="CKPT",
                     help="no training: walk tests of a saved actor at several commands, noise and reset settings")
     args = ap.parse_args()
@@ -203,6 +205,10 @@ def main() -> None:
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
     runner = OnPolicyRunner(venv, train_cfg(args.init_std, args.schedule), log_dir=None, device="cpu")
+    done_before = 0
+    if args.resume:
+        runner.load(str(args.resume))
+        done_before = int(json.loads(args.resume.with_suffix(".json").read_text())["iterations"]) if args.resume.with_suffix(".json").exists() else 0
     timer = StepTimer(venv)
     log = TeeLog(args.log)
     per_iter = args.num_envs * 24
@@ -211,11 +217,11 @@ def main() -> None:
     t0 = time.perf_counter()
     collect_s: list[float] = []
     update_s: list[float] = []
-    it = 0
+    it = done_before
     while True:
         a = time.perf_counter()
         env_s0 = timer.seconds
-        runner.learn(1, init_at_random_ep_len=(it == 0))
+        runner.learn(1, init_at_random_ep_len=(it == done_before))
         total = time.perf_counter() - a
         it += 1
         collect_s.append(timer.seconds - env_s0)
@@ -233,6 +239,7 @@ def main() -> None:
             log(rec)
             if args.save:
                 save_atomically(runner, args.save)
+                args.save.with_suffix(".json").write_text(json.dumps({"iterations": it, "samples": samples, **rec}) + "\n")
             if walks and first_walk is None:
                 first_walk = rec
                 if not args.keep_going:
