@@ -48,7 +48,7 @@ _sources_cache: dict[tuple, str] = {}
 
 def _sources_hash(paths: list[Path]) -> str:
     """sha256 over the files' names and contents, memoised on (path, mtime, size) so repeated loads are cheap."""
-    key = tuple((str(p), *(lambda st: (st.st_mtime_ns, st.st_size))(p.stat())) for p in paths)
+    key = tuple((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in paths)
     if key not in _sources_cache:
         h = hashlib.sha256()
         for p in paths:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import nullcontext
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -76,7 +77,7 @@ def simulate(spec: str | os.PathLike[str], steps: int, batch: int = 1, backend: 
                 if progress:
                     progress(n)
     else:
-        ctx = _no_grad() if backend == "torch" else _null()
+        ctx = _no_grad() if backend == "torch" else nullcontext()
         if backend == "fixed":
             model.recording = {}
         with ctx:
@@ -100,14 +101,6 @@ def simulate(spec: str | os.PathLike[str], steps: int, batch: int = 1, backend: 
     dt = ir.checked.constants["dt"]
     result["t_ms"] = np.arange(1, steps + 1) * dt
     return result
-
-
-class _null:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
 
 
 def _no_grad() -> Any:

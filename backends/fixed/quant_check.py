@@ -102,9 +102,11 @@ def split_linear(expr: Node, x: str) -> tuple[list[Node], list[tuple[float, Node
 
 def quantised_constant(c: float, const_bits: int) -> float:
     """``c`` as the fixed backend holds a constant: a mantissa of ``const_bits`` with its own exponent."""
+    from snnspec.backends.fixed.lower import int_bits
+
     if c == 0:
         return 0.0
-    f = const_bits - (math.floor(math.log2(abs(c))) + 1 if abs(c) > 0 else 0)
+    f = const_bits - int_bits(abs(c))  # as FixedPrinter.const
     m = math.floor(abs(c) * 2.0**f + 0.5)
     return math.copysign(m / 2.0**f, c)
 

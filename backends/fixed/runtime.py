@@ -325,7 +325,7 @@ class Runtime:
         if steps is not None:
             return int(steps)
         for v in inputs.values():
-            return int(np.shape(v)[0]) if not hasattr(v, "shape") else int(v.shape[0])
+            return int(v.shape[0]) if hasattr(v, "shape") else len(v)
         raise ValueError("this network draws every input itself (inputs.*.source): pass steps=T to run()")
 
     def step(self, inputs: Mapping[str, Any], state: Mapping[str, np.ndarray], outputs: Iterable[str] | None = None

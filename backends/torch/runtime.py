@@ -527,29 +527,28 @@ class Runtime(nn.Module):
             if not v.is_floating_point():
                 raise ValueError(f"input '{k}' is {v.dtype}; inputs are floating point ({self._dtype}): pass it as .to({self._dtype})")
 
-    def _add_sources(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], steps: int | None) -> dict[str, Tensor]:
-        """``inputs`` plus the sourced inputs it lacks (``snnspec.sources``, drawn on the host from the rows'
-        step counters ``state["t"]`` for a whole window at once); ``steps``: T when no input is given."""
-        names = sources.sourced(self.META["inputs"])
-        if all(k in inputs for k in names):
-            return dict(inputs)
+    def _drawn(self, given: Mapping[str, Tensor], state: Mapping[str, Tensor], steps: int | None) -> dict[str, Tensor]:
+        """The sourced inputs not in ``given`` (``snnspec.sources``, drawn on the host from the rows' step
+        counters ``state["t"]`` for a whole window at once), ``[T, B, size]``; T is ``steps``, or the leading
+        size of the given inputs."""
+        if all(k in given for k in sources.sourced(self.META["inputs"])):
+            return {}
         if "t" not in state:
             raise KeyError("the state has no step counter 't'; pass the state of init_state(batch)")
         if steps is None:
-            given = next(iter(inputs.values()), None)
-            if given is None:
+            if not given:
                 raise ValueError("this network draws every input itself (inputs.*.source): pass steps=T to run()")
-            steps = int(given.shape[0])
+            steps = int(next(iter(given.values())).shape[0])
         t0 = state["t"].detach().cpu().numpy().astype(np.int64)
-        gen = sources.fill(self.META["inputs"], inputs, t0, steps)
-        return {**inputs, **{k: torch.from_numpy(v).to(self._dtype).to(self.device) for k, v in gen.items()}}
+        gen = sources.fill(self.META["inputs"], given, t0, steps)
+        return {k: torch.from_numpy(v).to(self._dtype).to(self.device) for k, v in gen.items()}
 
     def run(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None,
             steps: int | None = None) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
         """Run a window: ``inputs[name]`` is ``[T, B, ...]``; returns outputs ``[T, B, size]`` and the new state.
         ``outputs`` may also name populations (their spikes, or a non-spiking model's output): probes.
         Inputs with a source (``inputs.*.source``) are drawn when not given; ``steps`` is T when none is."""
-        inputs = self._add_sources(inputs, state, steps)
+        inputs = {**inputs, **self._drawn(inputs, state, steps)}
         need = set(self.output_names if outputs is None else outputs)
         probes = set(self.META.get("probes", ()))
         unknown = need - set(self.output_names) - probes
@@ -577,8 +576,7 @@ class Runtime(nn.Module):
     def step(self, inputs: Mapping[str, Tensor], state: Mapping[str, Tensor], outputs: Iterable[str] | None = None
              ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
         """One step: ``inputs[name]`` is ``[B, ...]``; returns outputs ``[B, size]`` and the new state."""
-        drawn = self._add_sources({k: None for k in inputs}, state, 1)  # type: ignore[dict-item]
-        inputs = {**inputs, **{k: v[0] for k, v in drawn.items() if k not in inputs}}
+        inputs = {**inputs, **{k: v[0] for k, v in self._drawn(inputs, state, 1).items()}}
         self._check_inputs(inputs, io_checks.STEP)
         out, st = self.run({k: v.unsqueeze(0) for k, v in inputs.items()}, state, outputs)
         return {k: v[0] for k, v in out.items()}, st

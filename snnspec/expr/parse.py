@@ -65,19 +65,23 @@ def _syntax(exc: SyntaxError, text: str) -> ExprError:
 def parse_expr(text: str) -> Node:
     """Parse one expression, e.g. ``alpha * v + I`` or ``v >= v_th``."""
     text = _check_text(text)
-    lead = len(text) - len(text.lstrip())
+    return _expr_at(text.strip(), len(text) - len(text.lstrip()))
+
+
+def _expr_at(body: str, lead: int, what: str = "expression") -> Node:
+    """The expression ``body`` (stripped) that starts at column ``lead`` of the text the user wrote."""
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = ast.parse(body, mode="eval")
     except SyntaxError as exc:
-        err = _syntax(exc, text.strip())
+        err = _syntax(exc, body)
         err.col += lead
         raise err from None
     except (RecursionError, MemoryError, ValueError):
-        raise ExprError("expression too deeply nested") from None
+        raise ExprError(f"{what} too deeply nested") from None
     try:
         return _convert(tree.body, lead, 0)
     except RecursionError:
-        raise ExprError("expression too deeply nested") from None
+        raise ExprError(f"{what} too deeply nested") from None
 
 
 #: ``dv/dt = ...``: a differential equation (not Python; recognised before the Python parser sees it)
@@ -131,18 +135,7 @@ def _parse_ode(body: str, lead: int, m: re.Match[str]) -> Equation:
     at = lead + m.end() + len(rhs) - len(rhs.lstrip())
     if not rhs.strip():
         raise ExprError(f"the differential equation of '{m.group(1)}' has no right-hand side", lead + m.end())
-    try:
-        tree = ast.parse(rhs.strip(), mode="eval")
-    except SyntaxError as exc:
-        err = _syntax(exc, rhs.strip())
-        err.col += at
-        raise err from None
-    except (RecursionError, MemoryError, ValueError):
-        raise ExprError("equation too deeply nested") from None
-    try:
-        expr = _convert(tree.body, at, 0)
-    except RecursionError:
-        raise ExprError("equation too deeply nested") from None
+    expr = _expr_at(rhs.strip(), at, "equation")
     _check_name(m.group(1), lead + m.start(1))
     return Equation(m.group(1), expr, body, lead + m.start(1), ode=True)
 

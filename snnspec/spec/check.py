@@ -222,6 +222,15 @@ def _param(loc: Located[Any], sub: Path, name: str, p: Any, env: dict[str, float
     return ParamDef(name, p.scope, value=value, learnable=p.learnable)
 
 
+#: names a constant may not take, and why
+RESERVED = {"dt": "the time step, set by 'network.dt'", "t": "the step counter",
+            **{n: "a variable of every rule" for n in RULE_BUILTINS if n != "t"}}
+
+
+#: the constants a definition checked on its own sees
+DEFAULT_CONSTANTS = {"dt": 1.0}
+
+
 def resolve_constants(spec: Spec) -> dict[str, float]:
     """``dt`` (the network's time step, default 1.0 ms), then every ``constants:`` entry in file order (included
     files first), each a number or an expression over ``dt`` and the constants before it."""
@@ -236,11 +245,6 @@ def resolve_constants(spec: Spec) -> dict[str, float]:
             raise loc.error((), f"'{name}' is a built-in symbol ({RESERVED[name]}); pick another name for the constant", key=True)
         env[name] = constant(loc, (), loc.value, env)
     return env
-
-
-#: names a constant may not take, and why
-RESERVED = {"dt": "the time step, set by 'network.dt'", "t": "the step counter",
-            **{n: "a variable of every rule" for n in RULE_BUILTINS if n != "t"}}
 
 
 def inline(node: Node, consts: Mapping[str, float], local: Mapping[str, Any]) -> Node:
@@ -269,7 +273,7 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str], const
     """Check one neuron model. ``rule_names`` maps synapse-side symbols to their rule, for clearer errors;
     ``consts`` are the spec's constants (``dt`` included), which the model's own names shadow."""
     m = loc.value
-    consts = consts if consts is not None else {"dt": 1.0}
+    consts = consts if consts is not None else DEFAULT_CONSTANTS
     env: dict[str, float] = dict(consts)
     params = {n: _param(loc, ("parameters", n), n, p, env) for n, p in m.parameters.items()}
     if not m.state:
@@ -418,7 +422,7 @@ def gate(eq: Equation, spike: str) -> Equation:
 
 def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None) -> RuleDef:
     loc = spec.rules[name]
-    consts = consts if consts is not None else {"dt": 1.0}
+    consts = consts if consts is not None else DEFAULT_CONSTANTS
     entries, updates = flatten_rule(spec, name)
     env: dict[str, float] = dict(consts)
     params: dict[str, ParamDef] = {}
@@ -523,7 +527,7 @@ class Checked:
     spec: Spec
     neurons: dict[str, NeuronDef]
     rules: dict[str, RuleDef]
-    constants: dict[str, float] = field(default_factory=lambda: {"dt": 1.0})  # dt and the spec's constants
+    constants: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CONSTANTS))  # dt and the spec's constants
 
 
 def _schedule_expr(loc: Located[Any], consts: Mapping[str, float]) -> Node:
