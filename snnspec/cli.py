@@ -1,4 +1,4 @@
-"""The ``snnspec`` command line: validate, compile, run and schema (training and the rest arrive with their issues).
+"""The ``snnspec`` command line: validate, compile, run, train and schema.
 
 Exit codes: 0 success, 2 invalid spec or usage, 1 an internal error (a bug: please report it). Set
 ``SNNSPEC_DEBUG=1`` to see the traceback of an internal error.
@@ -61,8 +61,12 @@ SpecArg = Annotated[Path, typer.Argument(help="the spec file (YAML)", show_defau
 def validate(
     spec: SpecArg,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
+    profile: Annotated[Optional[str], typer.Option("--profile", "-p", help="experiment specs: check with this profile applied")] = None,
+    set_: Annotated[list[str], typer.Option("--set", metavar="KEY=VALUE", help="experiment specs: check with this override (repeatable)")] = [],
 ) -> None:
-    """Check a spec: YAML, schema, includes, equations, symbols, scopes, shapes, cycles and sizes.
+    """Check a spec: YAML, schema, includes, equations, symbols, scopes, shapes, cycles and sizes. An
+    experiment spec (kind: experiment) is checked with its profile and overrides applied, and so is every
+    network spec its phases train.
 
     Exits 0 when valid, 2 with one located message (file:line:col: field: cause) otherwise."""
 
@@ -71,8 +75,20 @@ def validate(
         from snnspec.ir.build import build_ir
         from snnspec.spec.check import check_spec
         from snnspec.spec.loader import load_spec
+        from snnspec.train.experiment import is_experiment
 
         t0 = time.perf_counter()
+        if is_experiment(spec):
+            from snnspec.train.experiment import check_policies, load_experiment
+
+            exp = load_experiment(spec, profile=profile, overrides=set_)
+            lines = check_policies(exp)
+            if not quiet:
+                typer.echo(f"{spec}: ok (experiment '{exp.name}', profile {exp.profile}: {'; '.join(lines)}; "
+                           f"{1000 * (time.perf_counter() - t0):.0f} ms)")
+            return
+        if profile is not None or set_:
+            _fail(f"error: --profile and --set apply to experiment specs (kind: experiment); {spec} is a network spec")
         loaded = load_spec(spec)
         if loaded.root.network is None:
             checked = check_spec(loaded)
@@ -168,18 +184,111 @@ def run_(
 
 
 @app.command()
+def train(
+    spec: SpecArg,
+    profile: Annotated[Optional[str], typer.Option("--profile", "-p", help="a profile of the experiment (default: its default_profile), e.g. paper, cpu, smoke")] = None,
+    phase: Annotated[Optional[str], typer.Option("--phase", help="run only this phase (it starts from the previous phase's policy in the run directory)")] = None,
+    run_dir: Annotated[Optional[Path], typer.Option("--run-dir", metavar="DIR", help="where the run is written (default: runs/<name>-<profile>-<time>)")] = None,
+    resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="seed of weights, environment and action noise (default: the experiment's)")] = None,
+    device: Annotated[str, typer.Option("--device", help="where the networks and the update run: cpu or cuda (the environment stays on the CPU)")] = "cpu",
+    threads: Annotated[Optional[int], typer.Option("--threads", min=1, help="threads for torch and MuJoCo (default: the env's nthread)")] = None,
+    set_: Annotated[list[str], typer.Option("--set", metavar="KEY=VALUE", help="override a value of the experiment, e.g. --set phases.pretrain.lr=5e-4 (repeatable; YAML values)")] = [],
+) -> None:
+    """Train an experiment spec (kind: experiment): its phases in order, each from the previous one's policy.
+
+    Writes DIR/experiment.yaml (resolved), per phase a resumable checkpoint after every iteration, kept
+    checkpoints, metrics.csv, TensorBoard events and the phase's policy. Exit codes: 0 done, 2 bad spec, option or
+    run directory, 3 training stopped (NaN/Inf, a full disk), 130 interrupted (resume with --resume DIR)."""
+
+    @_guard
+    def body() -> None:
+        from snnspec.train.experiment import load_experiment
+        from snnspec.train.runner import TrainError, default_run_dir
+        from snnspec.train.runner import train as run_train
+
+        if resume is not None and run_dir is not None and resume != run_dir:
+            _fail("error: give either --resume DIR or --run-dir DIR, not both")
+        exp = load_experiment(spec, profile=profile, overrides=set_)
+        root = resume if resume is not None else (run_dir or default_run_dir(exp))
+        bar = _TrainProgress()
+        try:
+            with bar:
+                summaries = run_train(exp, root, seed=seed, phase=phase, device=device, resume=resume is not None,
+                                      threads=threads, progress=bar.update, echo=bar.echo)
+        except TrainError as exc:
+            _fail(f"error: {exc}", exc.code)
+        except KeyboardInterrupt:
+            _fail(f"interrupted; continue with: snnspec train {spec} --resume {root}", 130)
+        for name, s in summaries.items():
+            walk = s.get("first_walk") or s.get("last_walk") or {}
+            walked = f"walks at {s['first_walk']['samples']:,} samples" if s.get("first_walk") else "does not walk yet"
+            typer.echo(f"{name}: {s.get('iterations')} iterations, {s.get('samples', 0):,} samples, {s.get('minutes')} min; "
+                       f"{walked} (walk test vx {walk.get('vx', float('nan')):.3f} m/s, falls {walk.get('falls', '-')})")
+        typer.echo(f"run: {root}")
+
+    body()
+
+
+class _TrainProgress:
+    """A rich progress bar per phase (iterations, ETA, the latest return and walk test); plain lines when
+    stderr is not a terminal."""
+
+    def __init__(self) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self.console = Console(stderr=True)
+        self.live = self.console.is_terminal
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                            TimeRemainingColumn(), TextColumn("{task.fields[info]}"), console=self.console,
+                            disable=not self.live)
+        self.tasks: dict[str, int] = {}
+
+    def __enter__(self) -> "_TrainProgress":
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.__exit__(*exc)  # type: ignore[arg-type]
+
+    def echo(self, message: str) -> None:
+        self.console.print(message, highlight=False)
+
+    def update(self, phase: str, iteration: int, total: int, row: dict) -> None:
+        def f(key: str, fmt: str) -> str:
+            v = row.get(key)
+            return format(v, fmt) if isinstance(v, (int, float)) else "-"
+
+        info = (f"reward/step {f('reward_per_step', '.4f')}  return {f('return_mean', '.2f')}  "
+                f"len {f('episode_length', '.0f')}  walk vx {f('walk/vx', '.3f')}")
+        if phase not in self.tasks:
+            self.tasks[phase] = self.bar.add_task(phase, total=total, completed=iteration - 1, info="")
+        self.bar.update(self.tasks[phase], completed=iteration, info=info)
+        if not self.live and (iteration == 1 or iteration % 10 == 0 or iteration == total or "walk/vx" in row and row["walk/vx"] is not None):
+            self.console.print(f"{phase} {iteration}/{total}: {info}", highlight=False)
+
+
+@app.command()
 def schema(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="write to this file instead of stdout")] = None,
 ) -> None:
-    """Print the JSON Schema of the spec language (for editor completion, e.g. yaml-language-server)."""
+    """Print the JSON Schema of the spec language (for editor completion, e.g. yaml-language-server): network
+    and library specs, and experiment specs (kind: experiment)."""
 
     @_guard
     def body() -> None:
         import json
+        from typing import Union
+
+        from pydantic import TypeAdapter
 
         from snnspec.spec.models import SpecFile
+        from snnspec.train.experiment import ExperimentFile
 
-        text = json.dumps(SpecFile.model_json_schema(by_alias=True), indent=2)
+        schema = TypeAdapter(Union[ExperimentFile, SpecFile]).json_schema(by_alias=True)
+        schema["title"] = "snnspec spec (network, library or experiment)"
+        text = json.dumps(schema, indent=2)
         if out is None:
             typer.echo(text)
         else:

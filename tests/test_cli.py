@@ -81,14 +81,19 @@ def test_schema_is_json_schema() -> None:
     r = run("schema")
     assert r.returncode == 0
     schema = json.loads(r.stdout)
-    assert schema["title"] == "SpecFile" and "network" in schema["properties"]
+    refs = {branch["$ref"].rsplit("/", 1)[-1] for branch in schema["anyOf"]}
+    assert refs == {"SpecFile", "ExperimentFile"}  # network/library specs and experiment specs
+    assert "network" in schema["$defs"]["SpecFile"]["properties"]
     assert "from" in schema["$defs"]["Projection"]["properties"]
+    experiment = schema["$defs"]["ExperimentFile"]["properties"]
+    assert {"phases", "env", "profiles", "policy"} <= set(experiment)
+    assert "lin_vel_x" in schema["$defs"]["CommandSection"]["properties"]  # the env section, from EnvConfig
 
 
 def test_help_answers() -> None:
     r = run("--help")
     assert r.returncode == 0
-    for word in ("validate", "compile", "schema"):
+    for word in ("validate", "compile", "run", "train", "schema"):
         assert word in r.stdout
 
 

@@ -145,6 +145,31 @@ class QuadrupedSim:
         self._seed_streams(self.seed)
         self.sampler.rng = self._rng_params
 
+    #: every array that changes while robots run (with the four random streams: the whole simulation state)
+    _SNAPSHOT = ("state", "params", "priv", "commands", "heading_target", "command_hold", "terminated_once",
+                 "actions", "last_dof_vel", "air_time", "last_contact", "episode_step", "episode_return",
+                 "history", "obs")
+
+    def snapshot(self) -> dict[str, Any]:
+        """A copy of everything a resumed run needs to continue bit for bit (``restore`` takes it back);
+        the terrain and the config are not included: rebuild the sim with the same ones."""
+        out: dict[str, Any] = {k: getattr(self, k).copy() for k in self._SNAPSHOT}
+        out["rng"] = [g.bit_generator.state for g in (self._rng_params, self._rng_cmd, self._rng_reset, self._rng_noise)]
+        return out
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Take back a ``snapshot`` of a sim with the same number of robots and config."""
+        for k in self._SNAPSHOT:
+            cur = getattr(self, k)
+            v = np.asarray(snap[k])
+            if v.shape != cur.shape:
+                raise ValueError(f"snapshot field '{k}' has shape {v.shape}, this sim {cur.shape}")
+            cur[...] = v
+        for g, s in zip((self._rng_params, self._rng_cmd, self._rng_reset, self._rng_noise), snap["rng"]):
+            g.bit_generator.state = s
+        self.models = [self.base_model if f == 1.0 else self.bank.get(f) for f in self.params[:, 3].tolist()]
+        self._regroup()
+
     # ------------------------------------------------------------------ state views
     @property
     def qpos(self) -> np.ndarray:

@@ -115,6 +115,13 @@ class QuadrupedEnv:
         """Set exact (motor gain, Kp, Kd, friction) for robots ``env_ids`` until their next reset."""
         self.sim.set_parameters(_np(env_ids), _np(params))
 
+    def snapshot(self) -> dict[str, Any]:
+        """Everything needed to continue this env bit for bit (``QuadrupedSim.snapshot``)."""
+        return self.sim.snapshot()
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        self.sim.restore(snap)
+
     def close(self) -> None:
         self.sim.close()
 

@@ -1,0 +1,96 @@
+"""Trained policies as folders: the network spec, its weights and the metrics of the run that made them.
+
+    policies/sma_nonplastic_cpu/
+        policy.yaml     the network spec (includes resolve against the standard library)
+        weights.pt      {"net": state dict of the generated network, "log_std": [A], "spec_sha256": ...}
+        metrics.json    what the run measured (walk test, samples, minutes, command line)
+
+    policy = snnspec.policy.load("policies/sma_nonplastic_cpu")      # an ActorCritic, ready to step
+    state = policy.init_state(64)
+    action, state = policy.act(obs, privileged, state)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+
+class PolicyError(Exception):
+    """A policy folder is missing a file, or its weights do not fit its spec."""
+
+
+def save(folder: Path, policy: Any, spec_path: Path, metrics: dict[str, Any]) -> None:
+    """Write ``policy`` (an ``ActorCritic``) and the spec it was compiled from into ``folder`` (atomically
+    per file: a reader never sees a half-written one)."""
+    import torch
+
+    folder.mkdir(parents=True, exist_ok=True)
+    text = Path(spec_path).read_text(encoding="utf-8")
+    tmp = folder / ".policy.yaml.tmp"
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, folder / "policy.yaml")
+    weights = {"net": {k: v.detach().cpu() for k, v in policy.net.state_dict().items()},
+               "log_std": policy.log_std.detach().cpu(), "spec_sha256": hashlib.sha256(text.encode()).hexdigest()}
+    tmp = folder / ".weights.pt.tmp"
+    torch.save(weights, tmp)
+    os.replace(tmp, folder / "weights.pt")
+    tmp = folder / ".metrics.json.tmp"
+    tmp.write_text(json.dumps(metrics, indent=2) + "\n")
+    os.replace(tmp, folder / "metrics.json")
+
+
+def load(folder: str | os.PathLike[str], device: str = "cpu") -> Any:
+    """The ``ActorCritic`` stored in ``folder``."""
+    import torch
+
+    import snnspec
+    from snnspec.train.actor_critic import ActorCritic
+
+    folder = Path(folder)
+    for name in ("policy.yaml", "weights.pt"):
+        if not (folder / name).is_file():
+            raise PolicyError(f"{folder} is not a policy folder: {name} is missing")
+    weights = torch.load(folder / "weights.pt", map_location="cpu", weights_only=True)
+    net = snnspec.load(folder / "policy.yaml", backend="torch", device=device)
+    policy = ActorCritic(net, int(weights["log_std"].numel()))
+    try:
+        net.load_state_dict(weights["net"])
+    except RuntimeError as exc:
+        raise PolicyError(f"{folder}/weights.pt does not fit {folder}/policy.yaml: {exc}") from None
+    with torch.no_grad():
+        policy.log_std.copy_(weights["log_std"])
+    return policy
+
+
+def metrics(folder: str | os.PathLike[str]) -> dict[str, Any]:
+    path = Path(folder) / "metrics.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def copy(src: Path, dst: Path) -> None:
+    """Copy a policy folder (e.g. from a run directory into ``policies/``)."""
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in ("policy.yaml", "weights.pt", "metrics.json"):
+        if (src / name).is_file():
+            shutil.copy2(src / name, dst / name)
+
+
+def transfer(policy: Any, folder: Path) -> list[str]:
+    """Initialise ``policy`` from the policy in ``folder`` where names and shapes agree (a phase starting from
+    the previous one's result: the plastic spec takes the pre-trained weights); returns the names taken."""
+    import torch
+
+    weights = torch.load(folder / "weights.pt", map_location="cpu", weights_only=True)
+    own = policy.net.state_dict()
+    taken = [k for k, v in weights["net"].items() if k in own and own[k].shape == v.shape]
+    policy.net.load_state_dict({k: weights["net"][k] for k in taken}, strict=False)
+    if weights["log_std"].shape == policy.log_std.shape:
+        with torch.no_grad():
+            policy.log_std.copy_(weights["log_std"])
+        taken.append("log_std")
+    return taken

@@ -1,0 +1,174 @@
+"""``snnspec train``: an experiment's phases, in order, in a run directory that can be resumed.
+
+    RUN/
+      experiment.yaml       the resolved experiment (profile and --set overrides applied)
+      run.json              name, profile, overrides, seed, digest of the resolved experiment
+      <phase>/
+        checkpoint.pt       the resume state, rewritten atomically after every iteration
+        ckpt_<it>.pt        kept every ``checkpoint_every`` iterations and at the phase's end
+        metrics.csv         one row per iteration (tensorboard/ holds the same as event files)
+        policy/             the phase's result (``snnspec.policy``): the next phase starts from it
+        done.json           written when the phase finished, with its summary
+
+A resumed run (``--resume RUN``) continues from ``<phase>/checkpoint.pt``: network weights and state, the
+optimiser, the learning rate, the torch generator that draws action noise and minibatches, and the whole
+environment (``QuadrupedSim.snapshot``: physics, commands, timers, the four NumPy streams), so on the CPU it
+continues bit for bit as the uninterrupted run would have; at most the iteration in flight is lost.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+from snnspec.train.experiment import Experiment, PhasePlan
+
+#: what each algorithm needs to run; algorithms the spec language knows but this version cannot run are absent
+IMPLEMENTED = ("ppo",)
+
+
+class TrainError(Exception):
+    """Training cannot start or had to stop; ``code`` is the exit status (2 bad input, 3 stopped)."""
+
+    def __init__(self, message: str, code: int = 2) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def experiment_digest(exp: Experiment, seed: int) -> str:
+    """sha256 of the resolved experiment with each policy path replaced by its spec file's contents' hash
+    (a run directory moved to another checkout still resumes)."""
+    data = json.loads(json.dumps(exp.data))
+    data["seed"] = seed
+
+    def sha(path: str) -> str:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+    data["policy"] = sha(data["policy"])
+    for p in data.get("phases", {}).values():
+        if p.get("policy"):
+            p["policy"] = sha(p["policy"])
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass
+class RunDir:
+    root: Path
+
+    @property
+    def meta_path(self) -> Path:
+        return self.root / "run.json"
+
+    def phase(self, name: str) -> Path:
+        return self.root / name
+
+    def done(self, name: str) -> dict[str, Any] | None:
+        p = self.phase(name) / "done.json"
+        return json.loads(p.read_text()) if p.is_file() else None
+
+
+def prepare(exp: Experiment, root: Path, seed: int, resume: bool) -> RunDir:
+    """Create (or check, with ``resume``) the run directory."""
+    run = RunDir(root)
+    digest = experiment_digest(exp, seed)
+    if resume:
+        if not root.is_dir():
+            raise TrainError(f"--resume {root}: no such run directory")
+        if not run.meta_path.is_file():
+            raise TrainError(f"--resume {root}: not a run directory (no run.json)")
+        try:
+            meta = json.loads(run.meta_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise TrainError(f"--resume {root}: run.json is unreadable ({exc})") from None
+        if meta.get("digest") != digest:
+            was = f"{meta.get('experiment')} (profile {meta.get('profile')}, seed {meta.get('seed')}, overrides {meta.get('overrides')})"
+            now = f"{exp.name} (profile {exp.profile}, seed {seed}, overrides {exp.overrides})"
+            raise TrainError(f"--resume {root}: the run was made from another experiment or settings: {was}; "
+                             f"now {now}. Resume with the same spec, --profile, --seed and --set values")
+        return run
+    if root.exists() and any(root.iterdir()):
+        raise TrainError(f"the run directory {root} exists and is not empty; continue it with --resume {root} or choose another --run-dir")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        (root / "experiment.yaml").write_text(
+            f"# resolved from {exp.path} (profile {exp.profile}, overrides {exp.overrides}, seed {seed})\n"
+            + yaml.safe_dump(exp.data, sort_keys=False))
+        meta = {"experiment": exp.name, "spec": exp.path, "profile": exp.profile, "overrides": exp.overrides,
+                "seed": seed, "digest": digest, "created": time.strftime("%Y-%m-%dT%H:%M:%S"), "argv": sys.argv}
+        run.meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    except OSError as exc:
+        raise TrainError(f"cannot create the run directory {root}: {exc.strerror or exc}", 3) from None
+    return run
+
+
+def default_run_dir(exp: Experiment) -> Path:
+    return Path("runs") / f"{exp.name}-{exp.profile or 'default'}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def configure_threads(n: int) -> None:
+    """One thread budget for both pools: torch's and MuJoCo's rollout threads take turns (collection, then
+    update), and OpenMP threads must not spin after a kernel while MuJoCo runs (``OMP_WAIT_POLICY``)."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    import torch
+
+    torch.set_num_threads(max(1, n))
+
+
+def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phase: str | None = None,
+          device: str = "cpu", resume: bool = False, threads: int | None = None,
+          progress: Callable[[str, int, int, dict[str, Any]], None] | None = None,
+          echo: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run the experiment's phases (or the one named ``phase``) in ``run_root``; returns each phase's summary."""
+    seed = exp.spec.seed if seed is None else seed
+    plans = exp.phases if phase is None else [exp.phase(phase)]
+    missing = [p for p in plans if p.algorithm not in IMPLEMENTED]
+    if missing:
+        names = ", ".join(f"'{p.name}' ({p.algorithm})" for p in missing)
+        runnable = [p.name for p in exp.phases if p.algorithm in IMPLEMENTED]
+        raise TrainError(f"phase {names}: this version of snnspec cannot run that algorithm yet; "
+                         f"run the implemented phases with --phase {' / --phase '.join(runnable)}")
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise TrainError(f"--device {device}: CUDA is not available on this machine")
+    run = prepare(exp, run_root, seed, resume)
+    configure_threads(threads or max(p.env.nthread for p in plans))
+    summaries: dict[str, Any] = {}
+    order = [p.name for p in exp.phases]
+    for plan in plans:
+        done = run.done(plan.name)
+        if done is not None:
+            echo(f"phase '{plan.name}' already finished ({done.get('iterations')} iterations); skipped")
+            summaries[plan.name] = done
+            continue
+        k = order.index(plan.name)
+        previous = run.phase(order[k - 1]) / "policy" if k > 0 else None
+        if previous is not None and not (previous / "weights.pt").is_file():
+            raise TrainError(f"phase '{plan.name}' starts from phase '{order[k - 1]}''s policy, which {run.root} does not hold yet; run that phase first")
+        from snnspec.train.ppo_phase import PPOPhaseRun
+
+        runner = PPOPhaseRun(plan, run.phase(plan.name), seed=seed + k, device=device, start_from=previous,
+                             progress=progress, echo=echo)
+        summaries[plan.name] = runner.run()
+    return summaries
+
+
+def copy_policy(run_root: Path, phase: str, dest: Path) -> None:
+    from snnspec import policy
+
+    src = run_root / phase / "policy"
+    if not (src / "weights.pt").is_file():
+        raise TrainError(f"{src}: no policy (the phase has not finished)")
+    if dest.exists():
+        shutil.rmtree(dest)
+    policy.copy(src, dest)

@@ -1,0 +1,83 @@
+snnspec: 1
+kind: experiment
+name: sma_quadruped
+doc: >
+  Synaptic Motor Adaptation on the A1-class quadruped: PPO pre-training of the non-plastic spiking policy,
+  then SMA's A2C with truncated BPTT through the plastic layer (phase 1), then the estimator phi (phase 2).
+  Defaults are the paper's appendix (shared/reference/FACTS.md); profiles size the run to a machine.
+
+policy: sma_nonplastic.yaml
+seed: 0
+
+# Every EnvConfig field may be set here (snnspec/sim/config.py); the defaults are the paper's setting:
+# flat ground, randomisation off, sensor noise on, 20-s episodes, legged_gym's command handling.
+env:
+  episode_length_s: 20.0
+
+phases:
+  pretrain:
+    algorithm: ppo
+    doc: PPO pre-training of the non-plastic SNN (batch 25 x 10,000, 2,000 gradient steps)
+    policy: sma_nonplastic.yaml
+    num_envs: 10000
+    steps_per_env: 25
+    iterations: 2000
+    epochs: 5
+    minibatches: 4
+    lr: 1.0e-3
+    lr_schedule: decay
+    lr_decay: 0.999
+    clip: 0.2
+    gamma: 0.99
+    lam: 0.95
+    entropy: 0.01
+    max_grad_norm: 1.0
+
+  sma:
+    algorithm: a2c
+    doc: SMA phase 1, A2C through the plastic synapses (batch 30 x 2,048, 5,000 gradient steps)
+    policy: sma.yaml
+    env:
+      randomization: {motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true}}
+    num_envs: 2048
+    bptt: 30
+    iterations: 5000
+    lr: 3.0e-4
+    lr_decay: 0.999
+    entropy: 0.005
+    trace_penalty: 1.0e-2
+
+  estimator:
+    algorithm: estimator
+    doc: SMA phase 2, the estimator phi regresses mu's modulators on-policy
+    policy: sma_estimator.yaml
+    env:
+      randomization: {motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true}}
+
+default_profile: cpu
+
+profiles:
+  paper: {}
+  # this 2-core machine: 1,024 robots x 24 steps per iteration, stop at the first walk or after 30 minutes
+  cpu:
+    phases.pretrain.num_envs: 1024
+    phases.pretrain.steps_per_env: 24
+    phases.pretrain.iterations: 1500
+    phases.pretrain.max_minutes: 30
+    phases.pretrain.walk_test.stop_when_walks: true
+    phases.sma.num_envs: 256
+    phases.sma.iterations: 500
+    phases.estimator.num_envs: 256
+    phases.estimator.iterations: 200
+  # every phase end to end in about two minutes (CI)
+  smoke:
+    env.episode_length_s: 2.0
+    phases.pretrain.num_envs: 16
+    phases.pretrain.steps_per_env: 8
+    phases.pretrain.iterations: 3
+    phases.pretrain.checkpoint_every: 2
+    phases.pretrain.walk_test: {every: 3, robots: 4, seconds: 1.0, skip_s: 0.5}
+    phases.sma.num_envs: 8
+    phases.sma.iterations: 2
+    phases.estimator.num_envs: 8
+    phases.estimator.iterations: 2
