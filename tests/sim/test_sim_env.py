@@ -278,3 +278,25 @@ def test_trajectory_does_not_depend_on_the_thread_count() -> None:
         runs.append(np.array(out))
         sim.close()
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_snapshot_restore_continues_bit_for_bit() -> None:
+    """A sim rebuilt from a snapshot (the trainer's resume) continues exactly as the original: physics,
+    commands, timers, resets, noise and randomised parameters (friction models included)."""
+    cfg = EnvConfig.from_dict({"episode_length_s": 0.4, "randomization": {"friction": {"enabled": True}, "kp": {"enabled": True}}})
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-2, 2, size=(40, 6, 12))
+    a = QuadrupedSim(6, cfg, seed=4)
+    a.reset()
+    for k in range(15):
+        a.step(actions[k])
+    snap = a.snapshot()
+    b = QuadrupedSim(6, cfg, seed=99)  # another seed: everything must come from the snapshot
+    b.reset()
+    b.restore(snap)
+    for k in range(15, 40):  # crosses time-outs (20 steps) and resets
+        ra, rb = a.step(actions[k]), b.step(actions[k])
+        assert np.array_equal(ra.obs, rb.obs) and np.array_equal(ra.reward, rb.reward)
+        assert np.array_equal(ra.priv, rb.priv) and np.array_equal(ra.truncated, rb.truncated)
+    a.close()
+    b.close()
