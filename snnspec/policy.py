@@ -2,7 +2,8 @@
 
     policies/sma_nonplastic_cpu/
         policy.yaml     the network spec (includes resolve against the standard library)
-        weights.pt      {"net": state dict of the generated network, "log_std": [A], "spec_sha256": ...}
+        weights.pt      {"net": state dict of the generated network, "log_std": [A], "drive": how a control
+                        step drives the network (steps_per_input, reset, readout), "spec_sha256": ...}
         metrics.json    what the run measured (walk test, samples, minutes, command line)
 
     policy = snnspec.policy.load("policies/sma_nonplastic_cpu")      # an ActorCritic, ready to step
@@ -35,7 +36,8 @@ def save(folder: Path, policy: Any, spec_path: Path, metrics: dict[str, Any]) ->
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, folder / "policy.yaml")
     weights = {"net": {k: v.detach().cpu() for k, v in policy.net.state_dict().items()},
-               "log_std": policy.log_std.detach().cpu(), "spec_sha256": hashlib.sha256(text.encode()).hexdigest()}
+               "log_std": policy.log_std.detach().cpu(), "drive": policy.drive.to_dict(),
+               "spec_sha256": hashlib.sha256(text.encode()).hexdigest()}
     tmp = folder / ".weights.pt.tmp"
     torch.save(weights, tmp)
     os.replace(tmp, folder / "weights.pt")
@@ -49,7 +51,7 @@ def load(folder: str | os.PathLike[str], device: str = "cpu") -> Any:
     import torch
 
     import snnspec
-    from snnspec.train.actor_critic import ActorCritic
+    from snnspec.train.actor_critic import ActorCritic, Drive
 
     folder = Path(folder)
     for name in ("policy.yaml", "weights.pt"):
@@ -57,7 +59,7 @@ def load(folder: str | os.PathLike[str], device: str = "cpu") -> Any:
             raise PolicyError(f"{folder} is not a policy folder: {name} is missing")
     weights = torch.load(folder / "weights.pt", map_location="cpu", weights_only=True)
     net = snnspec.load(folder / "policy.yaml", backend="torch", device=device)
-    policy = ActorCritic(net, int(weights["log_std"].numel()))
+    policy = ActorCritic(net, int(weights["log_std"].numel()), drive=Drive.of(weights.get("drive")))
     try:
         net.load_state_dict(weights["net"])
     except RuntimeError as exc:

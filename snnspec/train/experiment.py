@@ -46,7 +46,7 @@ class WalkTest(Model):
     perturbation. Score: mean trunk-frame forward velocity after ``skip_s``; *walks* = score >= ``min_vx`` and
     no robot fell."""
 
-    every: PosInt = Field(10, description="iterations between walk tests (0 in a profile: never)")
+    every: Annotated[int, Field(ge=0)] = Field(10, description="iterations between walk tests (0: never)")
     robots: PosInt = 64
     seconds: PosFloat = 20.0
     skip_s: Annotated[float, Field(ge=0)] = 4.0
@@ -54,6 +54,17 @@ class WalkTest(Model):
     min_vx: float = 0.35
     seed: int = 12345
     stop_when_walks: bool = Field(False, description="end the phase at its first walk")
+
+
+class ActorDrive(Model):
+    """How the trainer drives the actor network each control step. ``steps_per_input`` network steps see the
+    same observation; ``reset: per_input`` starts each control step from the fresh neuron state (a stateless
+    policy: a spike flip cannot echo through later steps), ``never`` carries it; ``readout`` takes the action as
+    the ``mean`` of the K steps' outputs or the ``last``. The default (1, never) is the paper's recurrent use."""
+
+    steps_per_input: PosInt = 1
+    reset: Literal["never", "per_input"] = "never"
+    readout: Literal["mean", "last"] = "mean"
 
 
 class PPOPhase(Model):
@@ -68,7 +79,8 @@ class PPOPhase(Model):
     iterations: PosInt = 2000
     epochs: PosInt = 5
     minibatches: PosInt = 4
-    lr: PosFloat = 1e-3
+    lr: PosFloat = Field(1e-3, description="learning rate of the critic, and of the actor unless actor_lr is set")
+    actor_lr: Optional[PosFloat] = Field(None, description="learning rate of the actor (network, log std) if not lr")
     lr_schedule: Literal["decay", "adaptive", "fixed"] = Field(
         "decay", description="decay: lr x lr_decay per iteration (the paper); adaptive: rsl_rl's KL rule")
     lr_decay: Annotated[float, Field(gt=0, le=1)] = 0.999
@@ -82,6 +94,7 @@ class PPOPhase(Model):
     clipped_value_loss: bool = True
     max_grad_norm: PosFloat = 1.0
     init_std: PosFloat = 1.0
+    actor: ActorDrive = Field(default_factory=ActorDrive)
     checkpoint_every: PosInt = Field(50, description="iterations between kept checkpoints (resume state: every iteration)")
     max_minutes: Optional[PosFloat] = Field(None, description="wall-clock budget of the phase")
     walk_test: WalkTest = Field(default_factory=WalkTest)

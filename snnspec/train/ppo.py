@@ -7,8 +7,8 @@ optimiser step on
     L = -E[min(rho A, clip(rho, 1 - eps, 1 + eps) A)] + c_v E[(V - R)^2 or its clipped form] - c_H E[H(pi)]
 
 with rho = pi(a|s) / pi_old(a|s), advantages normalised per minibatch, gradients clipped to ``max_grad_norm``.
-Learning rate: ``decay`` multiplies it by ``lr_decay`` after every iteration (the paper's schedule, applied by
-the runner), ``adaptive`` divides or multiplies it by 1.5 after each minibatch when the KL to the rollout's
+Learning rates (the actor's and the critic's parameter groups): ``decay`` multiplies them by ``lr_decay`` after every iteration (the paper's schedule, applied by
+the runner), ``adaptive`` divides or multiplies them by 1.5 after each minibatch when the KL to the rollout's
 policy leaves [0.5, 2] x ``desired_kl`` (rsl_rl's rule), ``fixed`` leaves it alone.
 """
 
@@ -85,13 +85,9 @@ def update(policy: ActorCritic, optimizer: torch.optim.Optimizer, data: Rollout,
             with torch.no_grad():
                 kl = gaussian_kl(mb.mean, old_std, mean, policy.std).mean()
             if cfg.lr_schedule == "adaptive":
-                lr = optimizer.param_groups[0]["lr"]
-                if kl > 2.0 * cfg.desired_kl:
-                    lr = max(cfg.lr_min, lr / 1.5)
-                elif 0.0 < kl < 0.5 * cfg.desired_kl:
-                    lr = min(1e-2, lr * 1.5)
+                factor = 1 / 1.5 if kl > 2.0 * cfg.desired_kl else (1.5 if 0.0 < kl < 0.5 * cfg.desired_kl else 1.0)
                 for g in optimizer.param_groups:
-                    g["lr"] = lr
+                    g["lr"] = min(1e-2, max(cfg.lr_min, g["lr"] * factor))
             adv = mb.advantages
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             ratio = torch.exp(log_prob - mb.log_prob)

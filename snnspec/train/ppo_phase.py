@@ -31,18 +31,20 @@ class PPOPhaseRun:
         import snnspec
         from snnspec import policy as policy_io
         from snnspec.sim.env import QuadrupedEnv
-        from snnspec.train.actor_critic import ActorCritic
+        from snnspec.train.actor_critic import ActorCritic, Drive
 
         self.plan, self.cfg, self.folder = plan, plan.settings, folder
         self.device = torch.device(device)
         self.progress, self.echo = progress, echo
         self.seed = seed
         net = snnspec.load(plan.policy, backend="torch", device=self.device, seed=seed)
-        self.policy = ActorCritic(net, QuadrupedEnv.action_dim, self.cfg.init_std)
+        self.policy = ActorCritic(net, QuadrupedEnv.action_dim, self.cfg.init_std, Drive.of(self.cfg.actor))
         if start_from is not None:
             taken = policy_io.transfer(self.policy, start_from)
             echo(f"phase '{plan.name}': {len(taken)} tensors from {start_from}")
-        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=self.cfg.lr)
+        actor, critic = self.policy.parameter_groups()
+        self.optimizer = torch.optim.Adam([{"params": actor, "lr": self.cfg.actor_lr or self.cfg.lr, "name": "actor"},
+                                           {"params": critic, "lr": self.cfg.lr, "name": "critic"}])
         self.generator = torch.Generator().manual_seed(seed)
         self.env = QuadrupedEnv(self.cfg.num_envs, plan.env, seed=seed)
         self.obs, self.priv = self.env.reset()
@@ -145,7 +147,7 @@ class PPOPhaseRun:
     def columns(self) -> list[str]:
         return (["samples", "return_mean", "episode_length", "episodes", "reward_per_step"]
                 + [f"reward/{k}" for k in self.terms]
-                + ["loss/policy", "loss/value", "entropy", "approx_kl", "clip_fraction", "lr", "std"]
+                + ["loss/policy", "loss/value", "entropy", "approx_kl", "clip_fraction", "lr", "lr_critic", "std"]
                 + [f"rate/{p}" for p in self.policy.spiking]
                 + ["walk/vx", "walk/vy", "walk/falls", "walk/walks",
                    "time/collect_s", "time/update_s", "time/env_s", "env_steps_per_s", "wall_s"])
@@ -193,6 +195,7 @@ class PPOPhaseRun:
                                        "loss/policy": upd.policy_loss, "loss/value": upd.value_loss,
                                        "entropy": upd.entropy, "approx_kl": upd.approx_kl,
                                        "clip_fraction": upd.clip_fraction, "lr": upd.lr, "std": upd.std,
+                                       "lr_critic": float(self.optimizer.param_groups[1]["lr"]),
                                        "time/collect_s": b - a, "time/update_s": c - b,
                                        "env_steps_per_s": samples_per_it / max(b - a, 1e-9)}
                 last_it = self.iteration == cfg.iterations
