@@ -8,8 +8,8 @@ optimiser step on
 
 with rho = pi(a|s) / pi_old(a|s), advantages normalised per minibatch, gradients clipped to ``max_grad_norm``.
 Learning rates (the actor's and the critic's parameter groups): ``decay`` multiplies them by ``lr_decay`` after every iteration (the paper's schedule, applied by
-the runner), ``adaptive`` divides or multiplies them by 1.5 after each minibatch when the KL to the rollout's
-policy leaves [0.5, 2] x ``desired_kl`` (rsl_rl's rule), ``fixed`` leaves it alone.
+the runner), ``adaptive`` divides or multiplies the actor's by 1.5 after each minibatch when the KL to the
+rollout's policy leaves [0.5, 2] x ``desired_kl`` (rsl_rl's rule; the critic's stays), ``fixed`` leaves them.
 """
 
 from __future__ import annotations
@@ -87,7 +87,8 @@ def update(policy: ActorCritic, optimizer: torch.optim.Optimizer, data: Rollout,
             if cfg.lr_schedule == "adaptive":
                 factor = 1 / 1.5 if kl > 2.0 * cfg.desired_kl else (1.5 if 0.0 < kl < 0.5 * cfg.desired_kl else 1.0)
                 for g in optimizer.param_groups:
-                    g["lr"] = min(1e-2, max(cfg.lr_min, g["lr"] * factor))
+                    if g.get("name", "actor") == "actor":  # the KL is the actor's; the critic keeps its rate
+                        g["lr"] = min(1e-2, max(cfg.lr_min, g["lr"] * factor))
             adv = mb.advantages
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             ratio = torch.exp(log_prob - mb.log_prob)

@@ -1,0 +1,89 @@
+"""Who walks first on this machine: rsl_rl's MLP PPO or ``snnspec train --profile cpu --phase pretrain``?
+
+    pip install rsl-rl-lib                       # or: pip install -e '.[rl]'
+    python benchmarks/train_walk.py              # each contender until it walks or 30 minutes, one after the other
+    python benchmarks/train_walk.py --minutes 10 --set phases.pretrain.actor.steps_per_input=4 --set ...
+
+The contenders run one after the other (on 2 cores, running them at once would halve both), each in its own
+process: rsl_rl through ``benchmarks/env_learnable.py`` (1,024 robots, 24 steps, the legged_gym config; its walk
+test is 10 s long, the last 6 s scored) and the snnspec trainer on ``specs/sma_quadruped.yaml`` (its walk test:
+20 s, scored after 4 s). ``--set`` values go to snnspec (experiment keys) and, for ``env.*`` keys, to the MLP
+too, so both train on the same environment. Prints one JSON line: per contender samples and wall minutes to
+"walks" (null if it did not), its collection and update seconds per iteration, and ``snn_vs_mlp_wall`` (wall
+minutes to walk, SNN over MLP; null unless both walked). Goal: <= 1.0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_mlp(minutes: float, env_sets: list[str], device: str) -> dict:
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "env_learnable.py"), "--max-minutes", str(minutes)]
+    for s in env_sets:
+        cmd += ["--set", s.removeprefix("env.")]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if out.returncode != 0 or not lines:
+        return {"error": (out.stderr or out.stdout)[-2000:]}
+    r = json.loads(lines[-1])
+    return {"walks": r["walks"], "samples_to_walk": r["samples_to_walk"], "minutes_to_walk": r["minutes_to_walk"],
+            "samples": r["samples"], "minutes": r["minutes"], "collect_s_per_iteration": r["env_s_per_iteration"],
+            "update_s_per_iteration": r["rest_s_per_iteration"], "curve": r["curve"]}
+
+
+def run_snn(minutes: float, sets: list[str], device: str, run_dir: Path) -> dict:
+    cmd = [sys.executable, "-m", "snnspec.cli", "train", str(ROOT / "specs" / "sma_quadruped.yaml"), "--profile", "cpu",
+           "--phase", "pretrain", "--run-dir", str(run_dir), "--device", device,
+           "--set", f"phases.pretrain.max_minutes={minutes}"]
+    for s in sets:
+        cmd += ["--set", s]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    done = run_dir / "pretrain" / "done.json"
+    if out.returncode != 0 or not done.is_file():
+        return {"error": (out.stderr or out.stdout)[-2000:]}
+    summary = json.loads(done.read_text())
+    with open(run_dir / "pretrain" / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    fw = summary.get("first_walk")
+    return {"walks": summary["walks"], "samples_to_walk": fw["samples"] if fw else None,
+            "minutes_to_walk": fw["minutes"] if fw else None, "samples": summary["samples"], "minutes": summary["minutes"],
+            "collect_s_per_iteration": round(statistics.median(float(r["time/collect_s"]) for r in rows), 3),
+            "update_s_per_iteration": round(statistics.median(float(r["time/update_s"]) for r in rows), 3),
+            "curve": [[int(r["samples"]), float(r["walk/vx"]), int(float(r["walk/falls"]))] for r in rows if r["walk/vx"]],
+            "run_dir": str(run_dir)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--minutes", type=float, default=30.0, help="wall-clock budget of each contender")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="experiment override for snnspec; env.* keys also reach the MLP's environment")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--run-dir", type=Path, default=None, help="the snnspec run directory (default: a temporary one)")
+    ap.add_argument("--only", choices=("mlp", "snn"), default=None)
+    args = ap.parse_args()
+    env_sets = [s for s in args.sets if s.startswith("env.")]
+    result: dict = {"minutes_budget": args.minutes, "sets": args.sets, "device": args.device}
+    if args.only != "snn":
+        result["mlp"] = run_mlp(args.minutes, env_sets, args.device)
+    if args.only != "mlp":
+        with tempfile.TemporaryDirectory() as tmp:
+            result["snn"] = run_snn(args.minutes, args.sets, args.device, args.run_dir or Path(tmp) / "run")
+    m, s = result.get("mlp", {}), result.get("snn", {})
+    result["snn_vs_mlp_wall"] = (round(s["minutes_to_walk"] / m["minutes_to_walk"], 3)
+                                 if s.get("minutes_to_walk") and m.get("minutes_to_walk") else None)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
