@@ -222,6 +222,9 @@ class PPOPhaseRun:
                     break
         except ckpt.CheckpointError as exc:
             raise TrainError(f"phase '{self.plan.name}': {exc}; the last good checkpoint is kept", 3) from None
+        except OSError as exc:  # metrics or event files on a full or vanished disk
+            raise TrainError(f"phase '{self.plan.name}': cannot write to {folder}: {exc.strerror or exc}; "
+                             "the last good checkpoint is kept", 3) from None
         finally:
             log.close()
             self.env.close()
