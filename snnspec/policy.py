@@ -83,16 +83,13 @@ def copy(src: Path, dst: Path) -> None:
 
 
 def transfer(policy: Any, folder: Path) -> list[str]:
-    """Initialise ``policy`` from the policy in ``folder`` where names and shapes agree (a phase starting from
-    the previous one's result: the plastic spec takes the pre-trained weights); returns the names taken."""
+    """Initialise ``policy``'s network from the policy in ``folder`` where names and shapes agree (a phase
+    starting from the previous one's result: the plastic spec takes the pre-trained weights); returns the names
+    taken. The action std is the new phase's own (its ``init_std``)."""
     import torch
 
     weights = torch.load(folder / "weights.pt", map_location="cpu", weights_only=True)
     own = policy.net.state_dict()
     taken = [k for k, v in weights["net"].items() if k in own and own[k].shape == v.shape]
     policy.net.load_state_dict({k: weights["net"][k] for k in taken}, strict=False)
-    if weights["log_std"].shape == policy.log_std.shape:
-        with torch.no_grad():
-            policy.log_std.copy_(weights["log_std"])
-        taken.append("log_std")
     return taken

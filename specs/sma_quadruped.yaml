@@ -15,6 +15,19 @@ env:
   episode_length_s: 20.0
 
 phases:
+  # not the paper's: behaviour cloning (DAgger) of the committed MLP walker into the SNN before PPO, which the
+  # spiking-control literature reports to converge much faster than SNN RL from scratch (docs/training.md)
+  distill:
+    algorithm: distill
+    enabled: false
+    policy: sma_nonplastic.yaml
+    teacher: ../policies/mlp_a1_walk.pt
+    num_envs: 1024
+    steps_per_env: 24
+    iterations: 60
+    beta_iterations: 10
+    actor: {steps_per_input: 4, reset: per_input}
+
   pretrain:
     algorithm: ppo
     doc: PPO pre-training of the non-plastic SNN (batch 25 x 10,000, 2,000 gradient steps)

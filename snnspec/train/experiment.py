@@ -72,6 +72,7 @@ class PPOPhase(Model):
 
     algorithm: Literal["ppo"]
     doc: str = ""
+    enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
     policy: Optional[str] = Field(None, description="network spec trained here (default: the experiment's)")
     env: EnvSection = Field(default_factory=EnvSection, description="env fields changed for this phase")  # type: ignore[valid-type]
     num_envs: PosInt = 10_000
@@ -100,11 +101,45 @@ class PPOPhase(Model):
     walk_test: WalkTest = Field(default_factory=WalkTest)
 
 
+class DistillPhase(Model):
+    """Behaviour cloning with DAgger (Ross et al. 2011): the phase's policy (the student) learns to output the
+    ``teacher``'s action on the states it visits. Each control step the teacher's action is executed with
+    probability beta = max(0, 1 - iteration / beta_iterations) per robot, else the student's (plus
+    ``action_noise``); the loss, through each robot's whole window, is ||mu_student - a_teacher||^2 plus
+    ``value_coef`` times the critic's GAE regression, so the next phase starts with a fitted critic."""
+
+    algorithm: Literal["distill"]
+    doc: str = ""
+    enabled: bool = True
+    policy: Optional[str] = None
+    env: EnvSection = Field(default_factory=EnvSection)  # type: ignore[valid-type]
+    teacher: str = Field(min_length=1, description="an rsl_rl actor checkpoint (.pt) or an snnspec policy folder, relative to this file")
+    num_envs: PosInt = 1024
+    steps_per_env: PosInt = 24
+    iterations: PosInt = 100
+    epochs: PosInt = 1
+    minibatches: PosInt = 4
+    lr: PosFloat = Field(1e-3, description="learning rate of the critic, and of the actor unless actor_lr is set")
+    actor_lr: Optional[PosFloat] = None
+    beta_iterations: Annotated[int, Field(ge=0)] = Field(10, description="iterations over which the teacher's share of executed actions falls from 1 to 0")
+    action_noise: Annotated[float, Field(ge=0)] = Field(0.0, description="std of the noise added to executed student actions")
+    gamma: Fraction = 0.99
+    lam: Fraction = 0.95
+    value_coef: Annotated[float, Field(ge=0)] = 1.0
+    max_grad_norm: PosFloat = 1.0
+    init_std: PosFloat = Field(1.0, description="the action std the phase's policy is saved with")
+    actor: ActorDrive = Field(default_factory=ActorDrive)
+    checkpoint_every: PosInt = 50
+    max_minutes: Optional[PosFloat] = None
+    walk_test: WalkTest = Field(default_factory=WalkTest)
+
+
 class A2CPhase(Model):
     """SMA's A2C with truncated BPTT through the plastic synapses (the paper's phase 1)."""
 
     algorithm: Literal["a2c"]
     doc: str = ""
+    enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
     policy: Optional[str] = None
     env: EnvSection = Field(default_factory=EnvSection)  # type: ignore[valid-type]
     num_envs: PosInt = 2048
@@ -128,6 +163,7 @@ class EstimatorPhase(Model):
 
     algorithm: Literal["estimator"]
     doc: str = ""
+    enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
     policy: Optional[str] = None
     env: EnvSection = Field(default_factory=EnvSection)  # type: ignore[valid-type]
     num_envs: PosInt = 2048
@@ -139,8 +175,8 @@ class EstimatorPhase(Model):
     walk_test: WalkTest = Field(default_factory=WalkTest)
 
 
-Phase = Annotated[Union[PPOPhase, A2CPhase, EstimatorPhase], Field(discriminator="algorithm")]
-ALGORITHMS = ("ppo", "a2c", "estimator")
+Phase = Annotated[Union[PPOPhase, DistillPhase, A2CPhase, EstimatorPhase], Field(discriminator="algorithm")]
+ALGORITHMS = ("ppo", "distill", "a2c", "estimator")
 
 
 class ExperimentFile(Model):
@@ -192,9 +228,10 @@ class PhasePlan:
     """One phase, resolved: its settings, the network spec it trains and its environment."""
 
     name: str
-    settings: PPOPhase | A2CPhase | EstimatorPhase
+    settings: PPOPhase | DistillPhase | A2CPhase | EstimatorPhase
     policy: FsPath
     env: Any  # EnvConfig
+    teacher: Optional[FsPath] = None  # distill phases: the teacher actor (file or policy folder)
 
     @property
     def algorithm(self) -> str:
@@ -356,7 +393,12 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
             policy = _resolve_policy(settings.policy or spec.policy, base, merged, where)
             own = prune_none(settings.env.model_dump())
             env = _env_config(_merge_env(env_base, own), merged, ("phases", pname, "env"), own)
-            exp.phases.append(PhasePlan(pname, settings, policy, env))
+            teacher = None
+            if isinstance(settings, DistillPhase):
+                teacher = (FsPath(settings.teacher) if FsPath(settings.teacher).is_absolute() else base / settings.teacher).resolve()
+                if not (teacher.is_file() or (teacher / "weights.pt").is_file()):
+                    raise merged.error(("phases", pname, "teacher"), f"no teacher at {teacher} (an rsl_rl actor checkpoint or an snnspec policy folder, relative to {name})")
+            exp.phases.append(PhasePlan(pname, settings, policy, env, teacher))
         except SpecError as exc:
             errors += exc.diagnostics
     if errors:
@@ -366,6 +408,8 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
     for pname, settings in spec.phases.items():
         if settings.policy:
             resolved["phases"][pname]["policy"] = str(exp.phase(pname).policy)
+        if exp.phase(pname).teacher is not None:
+            resolved["phases"][pname]["teacher"] = str(exp.phase(pname).teacher)
     exp.data = resolved
     return exp
 

@@ -33,7 +33,7 @@ import yaml
 from snnspec.train.experiment import Experiment, PhasePlan
 
 #: what each algorithm needs to run; algorithms the spec language knows but this version cannot run are absent
-IMPLEMENTED = ("ppo",)
+IMPLEMENTED = ("ppo", "distill")
 
 
 class TrainError(Exception):
@@ -51,12 +51,14 @@ def experiment_digest(exp: Experiment, seed: int) -> str:
     data["seed"] = seed
 
     def sha(path: str) -> str:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        p = Path(path)
+        return hashlib.sha256((p / "weights.pt" if p.is_dir() else p).read_bytes()).hexdigest()
 
     data["policy"] = sha(data["policy"])
     for p in data.get("phases", {}).values():
-        if p.get("policy"):
-            p["policy"] = sha(p["policy"])
+        for key in ("policy", "teacher"):
+            if p.get(key):
+                p[key] = sha(p[key])
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
@@ -129,11 +131,12 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phase: st
           echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the experiment's phases (or the one named ``phase``) in ``run_root``; returns each phase's summary."""
     seed = exp.spec.seed if seed is None else seed
-    plans = exp.phases if phase is None else [exp.phase(phase)]
+    enabled = [p for p in exp.phases if p.settings.enabled]
+    plans = enabled if phase is None else [exp.phase(phase)]
     missing = [p for p in plans if p.algorithm not in IMPLEMENTED]
     if missing:
         names = ", ".join(f"'{p.name}' ({p.algorithm})" for p in missing)
-        runnable = [p.name for p in exp.phases if p.algorithm in IMPLEMENTED]
+        runnable = [p.name for p in enabled if p.algorithm in IMPLEMENTED]
         raise TrainError(f"phase {names}: this version of snnspec cannot run that algorithm yet; "
                          f"run the implemented phases with --phase {' / --phase '.join(runnable)}")
     if device.startswith("cuda"):
@@ -144,23 +147,36 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phase: st
     run = prepare(exp, run_root, seed, resume)
     configure_threads(threads or max(p.env.nthread for p in plans))
     summaries: dict[str, Any] = {}
-    order = [p.name for p in exp.phases]
+    order = [p.name for p in enabled]
     for plan in plans:
         done = run.done(plan.name)
         if done is not None:
             echo(f"phase '{plan.name}' already finished ({done.get('iterations')} iterations); skipped")
             summaries[plan.name] = done
             continue
+        if plan.name not in order:
+            raise TrainError(f"phase '{plan.name}' is disabled (enabled: false) in this experiment or profile")
         k = order.index(plan.name)
         previous = run.phase(order[k - 1]) / "policy" if k > 0 else None
         if previous is not None and not (previous / "weights.pt").is_file():
             raise TrainError(f"phase '{plan.name}' starts from phase '{order[k - 1]}''s policy, which {run.root} does not hold yet; run that phase first")
-        from snnspec.train.ppo_phase import PPOPhaseRun
-
-        runner = PPOPhaseRun(plan, run.phase(plan.name), seed=seed + k, device=device, start_from=previous,
-                             progress=progress, echo=echo)
+        runner = phase_class(plan.algorithm)(plan, run.phase(plan.name), seed=seed + k, device=device,
+                                             start_from=previous, progress=progress, echo=echo)
         summaries[plan.name] = runner.run()
     return summaries
+
+
+def phase_class(algorithm: str) -> Any:
+    """The ``PhaseRun`` subclass of an algorithm (phases as data: the spec names the algorithm)."""
+    if algorithm == "ppo":
+        from snnspec.train.ppo_phase import PPOPhaseRun
+
+        return PPOPhaseRun
+    if algorithm == "distill":
+        from snnspec.train.distill_phase import DistillPhaseRun
+
+        return DistillPhaseRun
+    raise TrainError(f"algorithm '{algorithm}' is not implemented")
 
 
 def copy_policy(run_root: Path, phase: str, dest: Path) -> None:

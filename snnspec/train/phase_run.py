@@ -1,0 +1,209 @@
+"""What every training phase shares: the policy and its optimiser, the robots, checkpoints, the loop.
+
+A phase subclass says what one iteration does (``iterate``: collect a window and update, returning the metrics
+row) and which columns it logs; ``run`` does the rest: resume from ``checkpoint.pt``, iterate until the phase's
+``iterations``, its time budget or (``walk_test.stop_when_walks``) its first walk, run the walk test every
+``walk_test.every`` iterations, write the CSV/TensorBoard row and the resume state after every iteration (kept
+checkpoints every ``checkpoint_every``), and at the end the phase's policy folder and ``done.json``.
+
+The resume state is everything that changes: the policy (weights, log std), the optimiser, the torch generator
+(action noise, minibatch order), the environment (``QuadrupedEnv.snapshot``), each robot's network state and
+the current observations, and the phase's own counters; a resumed run continues bit for bit on the CPU.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from snnspec.train import checkpoint as ckpt
+from snnspec.train.experiment import PhasePlan
+
+
+class PhaseRun:
+    algorithm = ""
+
+    def __init__(self, plan: PhasePlan, folder: Path, *, seed: int, device: str = "cpu",
+                 start_from: Path | None = None,
+                 progress: Callable[[str, int, int, dict[str, Any]], None] | None = None,
+                 echo: Callable[[str], None] = print) -> None:
+        import snnspec
+        from snnspec import policy as policy_io
+        from snnspec.sim.env import QuadrupedEnv
+        from snnspec.train.actor_critic import ActorCritic, Drive
+
+        self.plan, self.cfg, self.folder = plan, plan.settings, folder
+        self.device = torch.device(device)
+        self.progress, self.echo = progress, echo
+        self.seed = seed
+        net = snnspec.load(plan.policy, backend="torch", device=self.device, seed=seed)
+        self.policy = ActorCritic(net, QuadrupedEnv.action_dim, self.cfg.init_std, Drive.of(self.cfg.actor))
+        if start_from is not None:
+            taken = policy_io.transfer(self.policy, start_from)
+            echo(f"phase '{plan.name}': {len(taken)} tensors from {start_from}")
+        actor, critic = self.policy.parameter_groups()
+        self.optimizer = torch.optim.Adam([{"params": actor, "lr": self.cfg.actor_lr or self.cfg.lr, "name": "actor"},
+                                           {"params": critic, "lr": self.cfg.lr, "name": "critic"}])
+        self.generator = torch.Generator().manual_seed(seed)
+        self.env = QuadrupedEnv(self.cfg.num_envs, plan.env, seed=seed)
+        self.obs, self.priv = self.env.reset()
+        # desynchronise the episodes (rsl_rl's init_at_random_ep_len): time-outs spread over the run
+        rng = np.random.default_rng(seed)
+        self.env.sim.episode_step[:] = rng.integers(0, self.env.max_episode_steps, size=self.cfg.num_envs)
+        self.state = self.policy.init_state(self.cfg.num_envs)
+        self.iteration = 0
+        self.elapsed_s = 0.0
+        self.first_walk: dict[str, Any] | None = None
+        self.last_walk: dict[str, Any] | None = None
+        self.terms = list(self.env.sim.reward_terms)
+        #: the last 100 finished episodes' (return, length): the logged means (rsl_rl's reward buffer)
+        self.episodes: deque[tuple[float, float]] = deque(maxlen=100)
+        self.finished = 0  # episodes finished in the current iteration
+
+    # ------------------------------------------------------------------ what a phase defines
+    def iterate(self) -> dict[str, Any]:
+        """One iteration (collect + update); returns its metrics row (without the walk test and wall time)."""
+        raise NotImplementedError
+
+    def columns(self) -> list[str]:
+        raise NotImplementedError
+
+    def common_columns(self) -> list[str]:
+        return (["samples", "return_mean", "episode_length", "episodes", "reward_per_step"]
+                + [f"reward/{k}" for k in self.terms])
+
+    def tail_columns(self) -> list[str]:
+        return ([f"rate/{p}" for p in self.policy.spiking]
+                + ["walk/vx", "walk/vy", "walk/falls", "walk/walks",
+                   "time/collect_s", "time/update_s", "time/env_s", "env_steps_per_s", "wall_s"])
+
+    # ------------------------------------------------------------------ checkpoints
+    def snapshot(self) -> dict[str, Any]:
+        return {
+            "phase": self.plan.name, "policy_spec": str(self.plan.policy), "iteration": self.iteration,
+            "elapsed_s": self.elapsed_s, "policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
+            "generator": self.generator.get_state(), "env": self.env.snapshot(),
+            "actor_state": {k: v.detach().cpu() for k, v in self.state.items()},
+            "obs": self.obs.cpu(), "priv": self.priv.cpu(), "first_walk": self.first_walk, "last_walk": self.last_walk,
+            "episodes": list(self.episodes),
+        }
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        if snap.get("phase") != self.plan.name:
+            raise ckpt.CheckpointError(f"the checkpoint belongs to phase '{snap.get('phase')}', not '{self.plan.name}'")
+        try:
+            self.policy.load_state_dict(snap["policy"])
+        except RuntimeError as exc:
+            raise ckpt.CheckpointError(f"the checkpoint's weights do not fit {self.plan.policy}: {exc}") from None
+        self.optimizer.load_state_dict(snap["optimizer"])
+        self.generator.set_state(snap["generator"])
+        self.env.restore(snap["env"])
+        self.state = {k: v.to(self.device) for k, v in snap["actor_state"].items()}
+        self.obs, self.priv = snap["obs"], snap["priv"]
+        self.iteration = int(snap["iteration"])
+        self.elapsed_s = float(snap["elapsed_s"])
+        self.first_walk, self.last_walk = snap.get("first_walk"), snap.get("last_walk")
+        self.episodes.clear()
+        self.episodes.extend(tuple(e) for e in snap.get("episodes", []))
+
+    # ------------------------------------------------------------------ helpers for iterate()
+    def episode_stats(self) -> dict[str, Any]:
+        """Means over the last 100 finished episodes, and how many finished in this iteration."""
+        return {"return_mean": float(np.mean([e[0] for e in self.episodes])) if self.episodes else None,
+                "episode_length": float(np.mean([e[1] for e in self.episodes])) if self.episodes else None,
+                "episodes": self.finished}
+
+    def step_env(self, action: torch.Tensor, terms: dict[str, float], T: int) -> tuple[Any, ...]:
+        """Step the robots; accumulate the reward terms (per-step means / T) and finished episodes."""
+        obs, priv, reward, terminated, truncated, info = self.env.step(action.to("cpu"))
+        for k, v in info["reward_terms"].items():
+            terms[k] = terms.get(k, 0.0) + float(v.mean()) / T
+        done = terminated | truncated
+        if bool(done.any()):
+            ids = info["done_ids"]
+            self.finished += len(ids)
+            self.episodes.extend(zip(info["episode_return"][ids].tolist(), info["episode_length"][ids].tolist()))
+        return obs, priv, reward, done, truncated
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> dict[str, Any]:
+        from snnspec import policy as policy_io
+        from snnspec.train.metrics import MetricsLog
+        from snnspec.train.ppo import NonFiniteError
+        from snnspec.train.runner import TrainError
+        from snnspec.train.walk_test import walk_test
+
+        cfg, folder = self.cfg, self.folder
+        resume_path = folder / "checkpoint.pt"
+        resumed = resume_path.is_file()
+        if resumed:
+            try:
+                self.restore(ckpt.load(resume_path))
+            except ckpt.CheckpointError as exc:
+                raise TrainError(f"phase '{self.plan.name}': {exc}") from None
+            self.echo(f"phase '{self.plan.name}': resumed at iteration {self.iteration} from {resume_path}")
+        folder.mkdir(parents=True, exist_ok=True)
+        log = MetricsLog(folder, self.columns(), resume_after=self.iteration if resumed else None)
+        samples_per_it = cfg.num_envs * cfg.steps_per_env
+        wall0 = time.perf_counter() - self.elapsed_s
+        stop_reason = "iterations"
+        wt = cfg.walk_test
+        try:
+            while self.iteration < cfg.iterations:
+                try:
+                    self.finished = 0
+                    row = self.iterate()
+                except NonFiniteError as exc:
+                    last = f"{resume_path} (iteration {self.iteration})" if resume_path.is_file() else "none (it failed before the first)"
+                    raise TrainError(f"phase '{self.plan.name}', iteration {self.iteration + 1}: {exc.what} is not finite "
+                                     f"(NaN or Inf); the run stopped. Last good checkpoint: {last}", 3) from None
+                self.iteration += 1
+                row["samples"] = self.iteration * samples_per_it
+                if wt.every and (self.iteration % wt.every == 0 or self.iteration == cfg.iterations):
+                    res = walk_test(self.policy, self.plan.env, wt)
+                    self.last_walk = {"iteration": self.iteration, "samples": row["samples"], **res}
+                    row.update({"walk/vx": res["vx"], "walk/vy": res["vy"], "walk/falls": res["falls"],
+                                "walk/walks": int(res["walks"])})
+                    if res["walks"] and self.first_walk is None:
+                        self.first_walk = {**self.last_walk, "minutes": round((time.perf_counter() - wall0) / 60, 2)}
+                self.elapsed_s = time.perf_counter() - wall0
+                row["wall_s"] = self.elapsed_s
+                log.write(self.iteration, row)
+                ckpt.save(self.snapshot(), resume_path)
+                if self.iteration % cfg.checkpoint_every == 0:
+                    ckpt.save(self.snapshot(), folder / f"ckpt_{self.iteration:06d}.pt")
+                if self.progress is not None:
+                    self.progress(self.plan.name, self.iteration, cfg.iterations, row)
+                if wt.stop_when_walks and self.first_walk is not None:
+                    stop_reason = "walks"
+                    break
+                if cfg.max_minutes is not None and self.elapsed_s >= 60 * cfg.max_minutes:
+                    stop_reason = "max_minutes"
+                    break
+        except ckpt.CheckpointError as exc:
+            raise TrainError(f"phase '{self.plan.name}': {exc}; the last good checkpoint is kept", 3) from None
+        except OSError as exc:  # metrics or event files on a full or vanished disk
+            raise TrainError(f"phase '{self.plan.name}': cannot write to {folder}: {exc.strerror or exc}; "
+                             "the last good checkpoint is kept", 3) from None
+        finally:
+            log.close()
+            self.env.close()
+        summary = {
+            "phase": self.plan.name, "algorithm": self.algorithm, "policy_spec": str(self.plan.policy),
+            "iterations": self.iteration, "samples": self.iteration * samples_per_it,
+            "minutes": round(self.elapsed_s / 60, 2), "stopped": stop_reason,
+            "walks": self.first_walk is not None, "first_walk": self.first_walk, "last_walk": self.last_walk,
+        }
+        try:
+            ckpt.save(self.snapshot(), folder / f"ckpt_{self.iteration:06d}.pt")
+            policy_io.save(folder / "policy", self.policy, self.plan.policy, summary)
+            (folder / "done.json").write_text(json.dumps(summary, indent=2) + "\n")
+        except (ckpt.CheckpointError, OSError) as exc:
+            raise TrainError(f"phase '{self.plan.name}': cannot write its result: {exc}", 3) from None
+        return summary
