@@ -1,13 +1,15 @@
-"""Who walks first on this machine: rsl_rl's MLP PPO or ``snnspec train --profile cpu --phase pretrain``?
+"""Who walks first on this machine: rsl_rl's MLP PPO or the spiking policy of ``snnspec train --profile cpu``?
 
     pip install rsl-rl-lib                       # or: pip install -e '.[rl]'
     python benchmarks/train_walk.py              # each contender until it walks or 30 minutes, one after the other
-    python benchmarks/train_walk.py --minutes 10 --set phases.pretrain.actor.steps_per_input=4 --set ...
+    python benchmarks/train_walk.py --only snn --set phases.distill.epochs=3       # one contender, a variant
 
 The contenders run one after the other (on 2 cores, running them at once would halve both), each in its own
 process: rsl_rl through ``benchmarks/env_learnable.py`` (1,024 robots, 24 steps, the legged_gym config; its walk
-test is 10 s long, the last 6 s scored) and the snnspec trainer on ``specs/sma_quadruped.yaml`` (its walk test:
-20 s, scored after 4 s). ``--set`` values go to snnspec (experiment keys) and, for ``env.*`` keys, to the MLP
+test is 10 s long, the last 6 s scored) and the snnspec trainer on ``specs/sma_quadruped.yaml``'s cpu profile,
+phases ``distill`` (DAgger from ``policies/mlp_a1_walk.pt``) then ``pretrain`` (PPO), each until it walks (its
+walk test: 20 s, scored after 4 s). The SNN's time includes the distillation; the teacher's own training (run H
+of docs/training.md, 44 min) is not repeated here. ``--set`` values go to snnspec (experiment keys) and, for ``env.*`` keys, to the MLP
 too, so both train on the same environment. Prints one JSON line: per contender samples and wall minutes to
 "walks" (null if it did not), its collection and update seconds per iteration, and ``snn_vs_mlp_wall`` (wall
 minutes to walk, SNN over MLP; null unless both walked). Goal: <= 1.0.
@@ -42,25 +44,41 @@ def run_mlp(minutes: float, env_sets: list[str], device: str) -> dict:
 
 
 def run_snn(minutes: float, sets: list[str], device: str, run_dir: Path) -> dict:
+    """The cpu profile's phases up to PPO pre-training (distill, then pretrain); "walks" is the run's first walk."""
     cmd = [sys.executable, "-m", "snnspec.cli", "train", str(ROOT / "specs" / "sma_quadruped.yaml"), "--profile", "cpu",
-           "--phase", "pretrain", "--run-dir", str(run_dir), "--device", device,
+           "--phase", "distill", "--phase", "pretrain", "--run-dir", str(run_dir), "--device", device,
            "--set", f"phases.pretrain.max_minutes={minutes}"]
     for s in sets:
         cmd += ["--set", s]
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    done = run_dir / "pretrain" / "done.json"
-    if out.returncode != 0 or not done.is_file():
+    if out.returncode != 0:
         return {"error": (out.stderr or out.stdout)[-2000:]}
-    summary = json.loads(done.read_text())
-    with open(run_dir / "pretrain" / "metrics.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    fw = summary.get("first_walk")
-    return {"walks": summary["walks"], "samples_to_walk": fw["samples"] if fw else None,
-            "minutes_to_walk": fw["minutes"] if fw else None, "samples": summary["samples"], "minutes": summary["minutes"],
+    result: dict = {"phases": {}, "run_dir": str(run_dir)}
+    samples = minutes_before = 0.0
+    first = None
+    for phase in ("distill", "pretrain"):
+        done = run_dir / phase / "done.json"
+        if not done.is_file():
+            continue
+        summary = json.loads(done.read_text())
+        with open(run_dir / phase / "metrics.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        fw = summary.get("first_walk")
+        if fw and first is None:
+            first = {"samples": samples + fw["samples"], "minutes": round(minutes_before + fw["minutes"], 2), "phase": phase}
+        result["phases"][phase] = {
+            "iterations": summary["iterations"], "samples": summary["samples"], "minutes": summary["minutes"],
+            "walks": summary["walks"], "last_walk": summary.get("last_walk"),
             "collect_s_per_iteration": round(statistics.median(float(r["time/collect_s"]) for r in rows), 3),
             "update_s_per_iteration": round(statistics.median(float(r["time/update_s"]) for r in rows), 3),
             "curve": [[int(r["samples"]), float(r["walk/vx"]), int(float(r["walk/falls"]))] for r in rows if r["walk/vx"]],
-            "run_dir": str(run_dir)}
+        }
+        samples += summary["samples"]
+        minutes_before += summary["minutes"]
+    result.update(walks=first is not None, samples_to_walk=first and first["samples"],
+                  minutes_to_walk=first and first["minutes"], walked_in=first and first["phase"],
+                  samples=samples, minutes=round(minutes_before, 2))
+    return result
 
 
 def main() -> None:

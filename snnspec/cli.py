@@ -187,7 +187,7 @@ def run_(
 def train(
     spec: SpecArg,
     profile: Annotated[Optional[str], typer.Option("--profile", "-p", help="a profile of the experiment (default: its default_profile), e.g. paper, cpu, smoke")] = None,
-    phase: Annotated[Optional[str], typer.Option("--phase", help="run only this phase (it starts from the previous phase's policy in the run directory)")] = None,
+    phase: Annotated[list[str], typer.Option("--phase", help="run only this phase (repeatable, in the experiment's order; a phase starts from the previous enabled phase's policy in the run directory)")] = [],
     run_dir: Annotated[Optional[Path], typer.Option("--run-dir", metavar="DIR", help="where the run is written (default: runs/<name>-<profile>-<time>)")] = None,
     resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")] = None,
     seed: Annotated[Optional[int], typer.Option("--seed", help="seed of weights, environment and action noise (default: the experiment's)")] = None,
@@ -214,7 +214,7 @@ def train(
         bar = _TrainProgress()
         try:
             with bar:
-                summaries = run_train(exp, root, seed=seed, phase=phase, device=device, resume=resume is not None,
+                summaries = run_train(exp, root, seed=seed, phases=phase or None, device=device, resume=resume is not None,
                                       threads=threads, progress=bar.update, echo=bar.echo)
         except TrainError as exc:
             _fail(f"error: {exc}", exc.code)

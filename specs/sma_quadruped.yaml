@@ -73,6 +73,16 @@ profiles:
   paper: {}
   # this 2-core machine: 1,024 robots x 24 steps per iteration, stop at the first walk or after 30 minutes
   cpu:
+    # the spiking actor learns here by distillation first (docs/training.md, section 2): 4 network steps per
+    # control step from the fresh neuron state, then PPO fine-tuning at a small actor lr and action noise
+    phases.distill.enabled: true
+    phases.distill.epochs: 5
+    phases.distill.iterations: 80
+    phases.distill.max_minutes: 25
+    phases.distill.walk_test.stop_when_walks: true
+    phases.pretrain.actor: {steps_per_input: 4, reset: per_input}
+    phases.pretrain.actor_lr: 1.0e-4
+    phases.pretrain.init_std: 0.3
     phases.pretrain.num_envs: 1024
     phases.pretrain.steps_per_env: 24
     phases.pretrain.iterations: 1500

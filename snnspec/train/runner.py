@@ -125,14 +125,19 @@ def configure_threads(n: int) -> None:
     torch.set_num_threads(max(1, n))
 
 
-def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phase: str | None = None,
+def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: list[str] | None = None,
           device: str = "cpu", resume: bool = False, threads: int | None = None,
           progress: Callable[[str, int, int, dict[str, Any]], None] | None = None,
           echo: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run the experiment's phases (or the one named ``phase``) in ``run_root``; returns each phase's summary."""
+    """Run the experiment's enabled phases (or those named in ``phases``, in the experiment's order) in
+    ``run_root``; returns each phase's summary."""
     seed = exp.spec.seed if seed is None else seed
     enabled = [p for p in exp.phases if p.settings.enabled]
-    plans = enabled if phase is None else [exp.phase(phase)]
+    if phases:
+        named = {exp.phase(n).name for n in phases}
+        plans = [p for p in exp.phases if p.name in named]
+    else:
+        plans = enabled
     missing = [p for p in plans if p.algorithm not in IMPLEMENTED]
     if missing:
         names = ", ".join(f"'{p.name}' ({p.algorithm})" for p in missing)
