@@ -1,0 +1,40 @@
+"""The spiking policies committed under policies/<name>/ load in one call and still walk on the env as it is."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from snnspec import policy as policy_io
+from snnspec.sim.config import CommandConfig, EnvConfig
+from snnspec.sim.env import QuadrupedEnv
+from snnspec.train.walk_test import trunk_velocity
+
+POLICIES = Path(__file__).resolve().parents[2] / "policies"
+FOLDERS = sorted(p for p in POLICIES.iterdir() if (p / "weights.pt").is_file()) if POLICIES.is_dir() else []
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
+def test_a_committed_policy_walks_forward(folder: Path) -> None:
+    """16 robots on a fresh seed, (0.5, 0, 0) for 8 s with noise and reset perturbation, no auto-reset: mean
+    trunk-frame vx after 3 s >= 0.3 m/s and nobody falls."""
+    pol = policy_io.load(folder)
+    assert pol.spiking, "a policy folder here holds a spiking policy"
+    cfg = EnvConfig.from_dict({"commands": CommandConfig.fixed(0.5).__dict__})
+    env = QuadrupedEnv(16, cfg, seed=777, auto_reset=False)
+    obs, priv = env.reset()
+    state = pol.init_state(16)
+    vel = []
+    with torch.no_grad():
+        for t in range(400):
+            action, state = pol.act(obs, priv, state)
+            obs, priv, *_ = env.step(action)
+            if t >= 150:
+                vel.append(trunk_velocity(env.sim))
+    vx = float(np.mean(vel, axis=(0, 1))[0])
+    falls = int(env.terminated_once.sum())
+    env.close()
+    assert falls == 0 and vx >= 0.3, (vx, falls)
