@@ -186,13 +186,13 @@ def run_(
 @app.command()
 def train(
     spec: SpecArg,
-    profile: Annotated[Optional[str], typer.Option("--profile", "-p", help="a profile of the experiment (default: its default_profile), e.g. paper, cpu, smoke")] = None,
-    phase: Annotated[list[str], typer.Option("--phase", help="run only this phase (repeatable, in the experiment's order; a phase starts from the previous enabled phase's policy in the run directory)")] = [],
+    profile: Annotated[Optional[str], typer.Option("--profile", "-p", metavar="NAME", help="a profile of the experiment (default: its default_profile), e.g. paper, cpu, smoke")] = None,
+    phase: Annotated[list[str], typer.Option("--phase", metavar="NAME", help="run only this phase (repeatable, in the experiment's order; a phase starts from the previous enabled phase's policy in the run directory)")] = [],
     run_dir: Annotated[Optional[Path], typer.Option("--run-dir", metavar="DIR", help="where the run is written (default: runs/<name>-<profile>-<time>)")] = None,
     resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="seed of weights, environment and action noise (default: the experiment's)")] = None,
-    device: Annotated[str, typer.Option("--device", help="where the networks and the update run: cpu or cuda (the environment stays on the CPU)")] = "cpu",
-    threads: Annotated[Optional[int], typer.Option("--threads", min=1, help="threads for torch and MuJoCo (default: the env's nthread)")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", metavar="N", help="seed of weights, environment and action noise (default: the experiment's)")] = None,
+    device: Annotated[str, typer.Option("--device", metavar="DEVICE", help="where the networks and the update run: cpu or cuda (the environment stays on the CPU)")] = "cpu",
+    threads: Annotated[Optional[int], typer.Option("--threads", min=1, metavar="N", help="threads for torch and MuJoCo (default: the env's nthread)")] = None,
     set_: Annotated[list[str], typer.Option("--set", metavar="KEY=VALUE", help="override a value of the experiment, e.g. --set phases.pretrain.lr=5e-4 (repeatable; YAML values)")] = [],
 ) -> None:
     """Train an experiment spec (kind: experiment): its phases in order, each from the previous one's policy.

@@ -143,7 +143,7 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
         names = ", ".join(f"'{p.name}' ({p.algorithm})" for p in missing)
         runnable = [p.name for p in enabled if p.algorithm in IMPLEMENTED]
         raise TrainError(f"phase {names}: this version of snnspec cannot run that algorithm yet; "
-                         f"run the implemented phases with --phase {' / --phase '.join(runnable)}")
+                         f"run the implemented phases with --phase {' --phase '.join(runnable)}")
     if device.startswith("cuda"):
         import torch
 
