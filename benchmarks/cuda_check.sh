@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Torch backend's CUDA checks and figures in one run, for a machine with a GPU (issue 3):
 # tests/test_torch_cuda.py (CUDA = CPU: window, gradients, step = run, row resets; float32 training step),
-# then benchmarks/torch_backend.py and benchmarks/torch_step.py with --device cuda.
+# then benchmarks/torch_backend.py and benchmarks/torch_step.py with --device cuda, then `snnspec train` (smoke
+# profile) with --device cuda where mujoco and tensorboard are installed.
 #
 #   bash benchmarks/cuda_check.sh --fetch-wheels   here, with pip's registry: snnspec's pure-Python
 #                                                  dependencies a bare GPU image may lack, into .whl/
@@ -42,6 +43,13 @@ python3 -m pytest -q -p no:cacheprovider tests/test_torch_cuda.py 2>&1 | tee "$O
 python3 benchmarks/torch_backend.py --device cuda 2>&1 | tee "$OUT/torch_backend.log" || rc=1
 python3 benchmarks/torch_backend.py --device cuda --batch 2048 --skip-peers --big-batch 0 2>&1 | tee "$OUT/torch_backend_b2048.log" || rc=1
 python3 benchmarks/torch_step.py --device cuda 2>&1 | tee "$OUT/torch_step.log" || rc=1
+# the trainer with its networks on the GPU (issue 13): the smoke profile's PPO phase, environment on the CPU
+if python3 -c "import mujoco, tensorboard" 2>/dev/null; then
+    python3 -m snnspec.cli train specs/sma_quadruped.yaml --profile smoke --phase pretrain --device cuda \
+        --run-dir "$OUT/train_smoke" 2>&1 | tee "$OUT/train_smoke.log" || rc=1
+else
+    echo "train smoke on cuda skipped: the GPU image lacks mujoco or tensorboard" | tee "$OUT/train_smoke.log"
+fi
 grep -h '^{' "$OUT"/torch_backend*.log "$OUT"/torch_step.log > "$OUT/results.jsonl" 2>/dev/null
 echo "cuda_check: rc $rc; logs and results.jsonl in $OUT"
 exit $rc
