@@ -16,7 +16,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -72,14 +71,6 @@ def load(folder: str | os.PathLike[str], device: str = "cpu") -> Any:
 def metrics(folder: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(folder) / "metrics.json"
     return json.loads(path.read_text()) if path.is_file() else {}
-
-
-def copy(src: Path, dst: Path) -> None:
-    """Copy a policy folder (e.g. from a run directory into ``policies/``)."""
-    dst.mkdir(parents=True, exist_ok=True)
-    for name in ("policy.yaml", "weights.pt", "metrics.json"):
-        if (src / name).is_file():
-            shutil.copy2(src / name, dst / name)
 
 
 def transfer(policy: Any, folder: Path) -> list[str]:

@@ -79,13 +79,7 @@ class DistillPhaseRun(PhaseRun):
             a = time.perf_counter()
             obs, priv, reward, done, truncated = self.step_env(action, terms, T)
             env_s += time.perf_counter() - a
-            data.rewards[t] = reward.to(dev)
-            data.dones[t] = done.to(dev)
-            data.timeouts[t] = truncated.to(dev)
-            for k, v in fr.items():
-                rates[k] = rates.get(k, 0.0) + v / T
-            if bool(done.any()):
-                state = policy.reset_rows(state, done.to(dev))
+            state = self.record_step(data, t, reward, done, truncated, state, fr, rates)
         _, last_value, _, _ = policy.step(obs.to(dev), priv.to(dev), dict(state))
         data.finish(last_value, cfg.gamma, cfg.lam)
         self.obs, self.priv, self.state = obs, priv, state
@@ -98,31 +92,24 @@ class DistillPhaseRun(PhaseRun):
         from snnspec.train.ppo import NonFiniteError, check_finite
 
         cfg, policy = self.cfg, self.policy
-        per = max(1, data.B // cfg.minibatches)
         sums = {"loss/imitation": 0.0, "loss/value": 0.0}
         n = 0
-        for _ in range(cfg.epochs):
-            order = torch.randperm(data.B, generator=self.generator).to(data.obs.device)
-            for k in range(cfg.minibatches):
-                ids = order[k * per:(k + 1) * per] if k < cfg.minibatches - 1 else order[k * per:]
-                if len(ids) == 0:
-                    continue
-                mb = data.robots(ids)
-                mean, value = policy.window(mb.obs, mb.privileged, mb.start_state, mb.dones)
-                if not bool(torch.isfinite(mean).all()):
-                    raise NonFiniteError("the action mean (re-run of a minibatch)")
-                imitation = (mean - mb.actions).square().mean()
-                value_loss = (value - mb.returns).square().mean()
-                loss = imitation + cfg.value_coef * value_loss
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                check_finite(policy, loss)
-                torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
-                self.optimizer.step()
-                check_finite(policy)
-                sums["loss/imitation"] += float(imitation.detach())
-                sums["loss/value"] += float(value_loss.detach())
-                n += 1
+        for mb in data.minibatches(cfg.epochs, cfg.minibatches, self.generator):
+            mean, value = policy.window(mb.obs, mb.privileged, mb.start_state, mb.dones)
+            if not bool(torch.isfinite(mean).all()):
+                raise NonFiniteError("the action mean (re-run of a minibatch)")
+            imitation = (mean - mb.actions).square().mean()
+            value_loss = (value - mb.returns).square().mean()
+            loss = imitation + cfg.value_coef * value_loss
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            check_finite(policy, loss)
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+            self.optimizer.step()
+            check_finite(policy)
+            sums["loss/imitation"] += float(imitation.detach())
+            sums["loss/value"] += float(value_loss.detach())
+            n += 1
         return {k: v / max(n, 1) for k, v in sums.items()}
 
     def iterate(self) -> dict[str, Any]:

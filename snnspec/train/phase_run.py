@@ -131,6 +131,19 @@ class PhaseRun:
             self.episodes.extend(zip(info["episode_return"][ids].tolist(), info["episode_length"][ids].tolist()))
         return obs, priv, reward, done, truncated
 
+    def record_step(self, data: Any, t: int, reward: torch.Tensor, done: torch.Tensor, truncated: torch.Tensor,
+                    state: dict[str, torch.Tensor], rates_now: dict[str, float], rates: dict[str, float]
+                    ) -> dict[str, torch.Tensor]:
+        """Store step ``t``'s reward and flags in the window, add its firing rates (/T) to ``rates``, and return
+        the network state with the finished robots' rows fresh."""
+        dev = self.device
+        data.rewards[t] = reward.to(dev)
+        data.dones[t] = done.to(dev)
+        data.timeouts[t] = truncated.to(dev)
+        for k, v in rates_now.items():
+            rates[k] = rates.get(k, 0.0) + v / data.T
+        return self.policy.reset_rows(state, done.to(dev)) if bool(done.any()) else state
+
     # ------------------------------------------------------------------ the loop
     def run(self) -> dict[str, Any]:
         from snnspec import policy as policy_io

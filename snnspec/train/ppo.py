@@ -63,56 +63,48 @@ def update(policy: ActorCritic, optimizer: torch.optim.Optimizer, data: Rollout,
            generator: torch.Generator) -> UpdateStats:
     """One PPO update on a finished rollout (``data.advantages`` set); ``cfg`` is a ``PPOPhase``."""
     assert data.advantages is not None and data.returns is not None
-    B = data.B
-    per = max(1, B // cfg.minibatches)
     sums = dict(policy=0.0, value=0.0, entropy=0.0, kl=0.0, clip=0.0)
     n = 0
     old_std = policy.std.detach().clone()
-    for _ in range(cfg.epochs):
-        order = torch.randperm(B, generator=generator).to(data.obs.device)
-        for k in range(cfg.minibatches):
-            ids = order[k * per:(k + 1) * per] if k < cfg.minibatches - 1 else order[k * per:]
-            if len(ids) == 0:
-                continue
-            mb = data.robots(ids)
-            mean, value = policy.window(mb.obs, mb.privileged, mb.start_state, mb.dones)
-            for what, x in (("the action mean", mean), ("the value", value)):
-                if not bool(torch.isfinite(x).all()):
-                    raise NonFiniteError(f"{what} (re-run of a minibatch)")
-            dist = policy.distribution(mean)
-            log_prob = dist.log_prob(mb.actions).sum(-1)
-            entropy = dist.entropy().sum(-1).mean()
-            with torch.no_grad():
-                kl = gaussian_kl(mb.mean, old_std, mean, policy.std).mean()
-            if cfg.lr_schedule == "adaptive":
-                factor = 1 / 1.5 if kl > 2.0 * cfg.desired_kl else (1.5 if 0.0 < kl < 0.5 * cfg.desired_kl else 1.0)
-                for g in optimizer.param_groups:
-                    if g.get("name", "actor") == "actor":  # the KL is the actor's; the critic keeps its rate
-                        g["lr"] = min(1e-2, max(cfg.lr_min, g["lr"] * factor))
-            adv = mb.advantages
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            ratio = torch.exp(log_prob - mb.log_prob)
-            surrogate = torch.min(ratio * adv, torch.clamp(ratio, 1.0 - cfg.clip, 1.0 + cfg.clip) * adv)
-            policy_loss = -surrogate.mean()
-            if cfg.clipped_value_loss:
-                clipped = mb.values + (value - mb.values).clamp(-cfg.clip, cfg.clip)
-                value_loss = torch.max((value - mb.returns).square(), (clipped - mb.returns).square()).mean()
-            else:
-                value_loss = (value - mb.returns).square().mean()
-            loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy * entropy
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            check_finite(policy, loss)
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
-            optimizer.step()
-            check_finite(policy)
-            with torch.no_grad():
-                sums["policy"] += float(policy_loss)
-                sums["value"] += float(value_loss)
-                sums["entropy"] += float(entropy)
-                sums["kl"] += float(kl)
-                sums["clip"] += float(((ratio - 1.0).abs() > cfg.clip).float().mean())
-            n += 1
+    for mb in data.minibatches(cfg.epochs, cfg.minibatches, generator):
+        mean, value = policy.window(mb.obs, mb.privileged, mb.start_state, mb.dones)
+        for what, x in (("the action mean", mean), ("the value", value)):
+            if not bool(torch.isfinite(x).all()):
+                raise NonFiniteError(f"{what} (re-run of a minibatch)")
+        dist = policy.distribution(mean)
+        log_prob = dist.log_prob(mb.actions).sum(-1)
+        entropy = dist.entropy().sum(-1).mean()
+        with torch.no_grad():
+            kl = gaussian_kl(mb.mean, old_std, mean, policy.std).mean()
+        if cfg.lr_schedule == "adaptive":
+            factor = 1 / 1.5 if kl > 2.0 * cfg.desired_kl else (1.5 if 0.0 < kl < 0.5 * cfg.desired_kl else 1.0)
+            for g in optimizer.param_groups:
+                if g.get("name", "actor") == "actor":  # the KL is the actor's; the critic keeps its rate
+                    g["lr"] = min(1e-2, max(cfg.lr_min, g["lr"] * factor))
+        adv = mb.advantages
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        ratio = torch.exp(log_prob - mb.log_prob)
+        surrogate = torch.min(ratio * adv, torch.clamp(ratio, 1.0 - cfg.clip, 1.0 + cfg.clip) * adv)
+        policy_loss = -surrogate.mean()
+        if cfg.clipped_value_loss:
+            clipped = mb.values + (value - mb.values).clamp(-cfg.clip, cfg.clip)
+            value_loss = torch.max((value - mb.returns).square(), (clipped - mb.returns).square()).mean()
+        else:
+            value_loss = (value - mb.returns).square().mean()
+        loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy * entropy
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        check_finite(policy, loss)
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+        optimizer.step()
+        check_finite(policy)
+        with torch.no_grad():
+            sums["policy"] += float(policy_loss)
+            sums["value"] += float(value_loss)
+            sums["entropy"] += float(entropy)
+            sums["kl"] += float(kl)
+            sums["clip"] += float(((ratio - 1.0).abs() > cfg.clip).float().mean())
+        n += 1
     n = max(n, 1)
     return UpdateStats(sums["policy"] / n, sums["value"] / n, sums["entropy"] / n, sums["kl"] / n,
                        sums["clip"] / n, float(optimizer.param_groups[0]["lr"]), float(policy.std.detach().mean()))

@@ -45,13 +45,7 @@ class PPOPhaseRun(PhaseRun):
             a = time.perf_counter()
             obs_n, priv_n, reward, done, truncated = self.step_env(action, terms, T)
             env_s += time.perf_counter() - a
-            data.rewards[t] = reward.to(dev)
-            data.dones[t] = done.to(dev)
-            data.timeouts[t] = truncated.to(dev)
-            for k, v in fr.items():
-                rates[k] = rates.get(k, 0.0) + v / T
-            if bool(done.any()):
-                state = policy.reset_rows(state, done.to(dev))
+            state = self.record_step(data, t, reward, done, truncated, state, fr, rates)
             obs, priv = obs_n.to(dev), priv_n.to(dev)
         _, last_value, _, _ = policy.step(obs, priv, dict(state))
         data.finish(last_value, cfg.gamma, cfg.lam)

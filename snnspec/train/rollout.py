@@ -18,6 +18,7 @@ belongs to the new episode after the env's same-step reset).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Iterator
 
 import torch
 from torch import Tensor
@@ -67,6 +68,17 @@ class Rollout:
 
     def finish(self, last_value: Tensor, gamma: float, lam: float) -> None:
         self.advantages, self.returns = gae(self.rewards, self.values, self.dones, self.timeouts, last_value, gamma, lam)
+
+    def minibatches(self, epochs: int, count: int, generator: torch.Generator) -> Iterator[Rollout]:
+        """``epochs`` passes over the robots, each shuffled (``generator``, on the CPU) and split into ``count``
+        sets of robots; the last set takes the remainder."""
+        per = max(1, self.B // count)
+        for _ in range(epochs):
+            order = torch.randperm(self.B, generator=generator).to(self.obs.device)
+            for k in range(count):
+                ids = order[k * per:(k + 1) * per] if k < count - 1 else order[k * per:]
+                if len(ids):
+                    yield self.robots(ids)
 
     def robots(self, ids: Tensor) -> Rollout:
         """The sub-window of robots ``ids`` (a minibatch)."""

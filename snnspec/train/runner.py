@@ -21,7 +21,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -182,14 +181,3 @@ def phase_class(algorithm: str) -> Any:
 
         return DistillPhaseRun
     raise TrainError(f"algorithm '{algorithm}' is not implemented")
-
-
-def copy_policy(run_root: Path, phase: str, dest: Path) -> None:
-    from snnspec import policy
-
-    src = run_root / phase / "policy"
-    if not (src / "weights.pt").is_file():
-        raise TrainError(f"{src}: no policy (the phase has not finished)")
-    if dest.exists():
-        shutil.rmtree(dest)
-    policy.copy(src, dest)
