@@ -75,12 +75,26 @@ def metrics(folder: str | os.PathLike[str]) -> dict[str, Any]:
 
 def transfer(policy: Any, folder: Path) -> list[str]:
     """Initialise ``policy``'s network from the policy in ``folder`` where names and shapes agree (a phase
-    starting from the previous one's result: the plastic spec takes the pre-trained weights); returns the names
-    taken. The action std is the new phase's own (its ``init_std``)."""
+    starting from the previous one's result); returns the names taken. Projections match by their endpoints
+    when their names differ: the plastic spec's ``plastic`` (h2 -> h3) takes the pre-trained ``h2_h3`` weights
+    as its W0. The action std is the new phase's own (its ``init_std``)."""
     import torch
 
+    from snnspec.ir.build import build_ir
+
     weights = torch.load(folder / "weights.pt", map_location="cpu", weights_only=True)
+    given = dict(weights["net"])
+    if (folder / "policy.yaml").is_file():
+        theirs = {(e.source, e.target): e.name for e in build_ir(str(folder / "policy.yaml")).projections()}
+        for e in policy.net.ir.projections():
+            src = theirs.get((e.source, e.target))
+            if src is None or src == e.name:
+                continue
+            for suffix in ("__W", "__b"):
+                key = f"params.{src}{suffix}"
+                if key in given and f"params.{e.name}{suffix}" not in given:
+                    given[f"params.{e.name}{suffix}"] = given.pop(key)
     own = policy.net.state_dict()
-    taken = [k for k, v in weights["net"].items() if k in own and own[k].shape == v.shape]
-    policy.net.load_state_dict({k: weights["net"][k] for k in taken}, strict=False)
+    taken = [k for k, v in given.items() if k in own and own[k].shape == v.shape]
+    policy.net.load_state_dict({k: given[k] for k in taken}, strict=False)
     return taken

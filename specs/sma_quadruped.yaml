@@ -59,6 +59,13 @@ phases:
     lr_decay: 0.999
     entropy: 0.005
     trace_penalty: 1.0e-2
+    # not the paper's: the pre-trained weights (W0 and the rest) move slower than mu and the rule's new parameters
+    actor_lr: 3.0e-5
+    init_std: 0.3
+    # the pre-trained SNN's drive (4 network steps per control step, fresh membranes); the plastic state and
+    # the schedule's step counter t carry across control steps and windows, reset at episode ends
+    actor: {steps_per_input: 4, reset: per_input}
+    walk_test: {every: 25}
 
   estimator:
     algorithm: estimator
@@ -101,6 +108,8 @@ profiles:
     phases.pretrain.checkpoint_every: 2
     phases.pretrain.walk_test: {every: 3, robots: 4, seconds: 1.0, skip_s: 0.5}
     phases.sma.num_envs: 8
+    phases.sma.bptt: 10
     phases.sma.iterations: 2
+    phases.sma.walk_test: {every: 2, robots: 4, seconds: 1.0, skip_s: 0.5}
     phases.estimator.num_envs: 8
     phases.estimator.iterations: 2

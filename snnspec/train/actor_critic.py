@@ -10,8 +10,9 @@ of robots from their saved start state, cutting it at episode ends (``trajectori
 
 The *drive* (an experiment's ``actor:`` setting) says how a control step maps onto network steps: K =
 ``steps_per_input`` network steps on the same observation, the action the mean (or last) of the K readouts;
-with ``reset: per_input`` every control step starts from the fresh state, so a stored window re-runs as one
-batch of T·B independent K-step sequences.
+with ``reset: per_input`` every control step starts from the fresh *neuron* state (membranes); the synapse
+state (plastic weights, traces) and the step counter carry, so a plastic layer keeps adapting across control
+steps. Without plastic state a stored window then re-runs as one batch of T·B independent K-step sequences.
 """
 
 from __future__ import annotations
@@ -58,10 +59,15 @@ class ActorCritic(nn.Module):
         ir = net.ir
         #: spiking populations, whose firing rates are logged
         self.spiking = [p.name for p in ir.nodes("population") if p.model.spiking]
+        pops = {p.name for p in ir.nodes("population")}
+        names = [s["name"] for s in net.META["state"]]
+        #: the neuron states (reset every control step under ``reset: per_input``) and the rest that carries
+        self.neuron_state = [k for k in names if k.split("__")[0] in pops]
+        self.carried_state = [k for k in names if k not in self.neuron_state and k != "t"]
 
     def parameter_groups(self) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
         """(actor's, critic's) parameters: the critic is the module behind the spec's ``value`` output."""
-        critic = self.net.ir.graph.graph["outputs"]["value"]
+        critic = self.net.META["outputs"]["value"]
         actor, value = [], []
         for name, p in self.named_parameters():
             (value if name.startswith(f"net.mods.{critic}.") else actor).append(p)
@@ -82,8 +88,24 @@ class ActorCritic(nn.Module):
     def init_state(self, batch: int) -> dict[str, Tensor]:
         return self.net.init_state(batch)
 
+    def fresh_neurons(self, batch: int) -> dict[str, Tensor]:
+        """The initial neuron states (membranes) of ``batch`` samples, without the synapse state."""
+        dev, dt = self.device, self.dtype
+        return {s["name"]: torch.full((batch, *s["shape"]), float(s["init"]), device=dev, dtype=dt)
+                for s in self.net.META["state"] if s["name"] in self.neuron_state}
+
     def reset_rows(self, state: dict[str, Tensor], done: Tensor) -> dict[str, Tensor]:
         return self.net.reset_rows(state, done)
+
+    def value(self, obs: Tensor, privileged: Tensor) -> Tensor:
+        """The critic alone, ``[..., B]``: the module behind the spec's ``value`` output on its sources (no
+        network step; the critic of an actor-critic spec reads the inputs, not the populations)."""
+        name = self.net.META["outputs"]["value"]
+        meta = self.net.META["modules"].get(name)
+        if meta is None or meta["module"] != "mlp":
+            raise ValueError(f"the value output '{name}' is not an MLP module over the inputs")
+        x = self._inputs(obs, privileged)
+        return self.net.mods[name](torch.cat([x[s] for s in meta["sources"]], -1)).squeeze(-1)
 
     def _inputs(self, obs: Tensor, privileged: Tensor) -> dict[str, Tensor]:
         return {"obs": obs.to(self.device, self.dtype), "privileged": privileged.to(self.device, self.dtype)}
@@ -94,7 +116,10 @@ class ActorCritic(nn.Module):
         K = self.drive.steps_per_input
         n = next(iter(x.values())).shape[0]
         if self.drive.reset == "per_input":
-            state = self.net.init_state(n)
+            if self.carried_state and state:  # fresh membranes, the plastic state carries
+                state = {**state, **self.fresh_neurons(n)}
+            else:
+                state = {**self.net.init_state(n), **({"t": state["t"]} if "t" in state else {})}
         out, state = self.net.run({k: v.unsqueeze(0).expand(K, *v.shape) for k, v in x.items()}, state, outputs=outputs)
         pick = (lambda y: y.mean(0)) if self.drive.readout == "mean" else (lambda y: y[-1])
         return {k: (pick(v) if k == "action" else v) for k, v in out.items()}, state
@@ -126,6 +151,9 @@ class ActorCritic(nn.Module):
         """Re-run a ``[T, B]`` window: (mean [T, B, A], value [T, B]). Robot b's first piece starts from
         ``start``'s row b, pieces after a ``dones[t, b]`` from a fresh state."""
         if self.drive.reset == "per_input":  # every control step is its own K-step sequence
+            if self.carried_state:
+                raise ValueError(f"window(): with reset: per_input the plastic state {self.carried_state} carries from "
+                                 "step to step; re-run such a window step by step (a2c_phase.py)")
             T, B = obs.shape[:2]
             x = self._inputs(obs.reshape(T * B, -1), privileged.reshape(T * B, -1))
             out, _ = self._driven(x, {}, ("action",))

@@ -152,10 +152,22 @@ class A2CPhase(Model):
     entropy: Annotated[float, Field(ge=0)] = 0.005
     value_coef: Annotated[float, Field(ge=0)] = 1.0
     max_grad_norm: PosFloat = 1.0
-    trace_penalty: Annotated[float, Field(ge=0)] = 1e-2
+    trace_penalty: Annotated[float, Field(ge=0)] = Field(
+        1e-2, description="coefficient of the mean square of the plastic state (eligibility traces, dW)")
+    actor_lr: Optional[PosFloat] = Field(
+        None, description="learning rate of the actor weights taken from the previous phase (default: lr); "
+        "the new ones (mu, the rule's parameters) and the critic learn at lr")
+    normalize_advantages: bool = True
+    init_std: PosFloat = 1.0
+    actor: ActorDrive = Field(default_factory=ActorDrive)
     checkpoint_every: PosInt = 50
     max_minutes: Optional[PosFloat] = None
     walk_test: WalkTest = Field(default_factory=WalkTest)
+
+
+    @property
+    def steps_per_env(self) -> int:
+        return self.bptt
 
 
 class EstimatorPhase(Model):

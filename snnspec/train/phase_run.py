@@ -44,12 +44,12 @@ class PhaseRun:
         self.seed = seed
         net = snnspec.load(plan.policy, backend="torch", device=self.device, seed=seed)
         self.policy = ActorCritic(net, QuadrupedEnv.action_dim, self.cfg.init_std, Drive.of(self.cfg.actor))
+        #: the network tensors taken from the previous phase's policy
+        self.transferred: list[str] = []
         if start_from is not None:
-            taken = policy_io.transfer(self.policy, start_from)
+            taken = self.transferred = policy_io.transfer(self.policy, start_from)
             echo(f"phase '{plan.name}': {len(taken)} tensors from {start_from}")
-        actor, critic = self.policy.parameter_groups()
-        self.optimizer = torch.optim.Adam([{"params": actor, "lr": self.cfg.actor_lr or self.cfg.lr, "name": "actor"},
-                                           {"params": critic, "lr": self.cfg.lr, "name": "critic"}])
+        self.optimizer = torch.optim.Adam(self.param_groups())
         self.generator = torch.Generator().manual_seed(seed)
         self.env = QuadrupedEnv(self.cfg.num_envs, plan.env, seed=seed)
         self.obs, self.priv = self.env.reset()
@@ -67,6 +67,12 @@ class PhaseRun:
         self.finished = 0  # episodes finished in the current iteration
 
     # ------------------------------------------------------------------ what a phase defines
+    def param_groups(self) -> list[dict[str, Any]]:
+        """The optimiser's parameter groups: the actor's (at ``actor_lr`` if set) and the critic's (``lr``)."""
+        actor, critic = self.policy.parameter_groups()
+        return [{"params": actor, "lr": self.cfg.actor_lr or self.cfg.lr, "name": "actor"},
+                {"params": critic, "lr": self.cfg.lr, "name": "critic"}]
+
     def iterate(self) -> dict[str, Any]:
         """One iteration (collect + update); returns its metrics row (without the walk test and wall time)."""
         raise NotImplementedError

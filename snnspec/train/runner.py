@@ -32,7 +32,7 @@ import yaml
 from snnspec.train.experiment import Experiment, PhasePlan
 
 #: what each algorithm needs to run; algorithms the spec language knows but this version cannot run are absent
-IMPLEMENTED = ("ppo", "distill")
+IMPLEMENTED = ("ppo", "distill", "a2c")
 
 
 class TrainError(Exception):
@@ -180,4 +180,8 @@ def phase_class(algorithm: str) -> Any:
         from snnspec.train.distill_phase import DistillPhaseRun
 
         return DistillPhaseRun
+    if algorithm == "a2c":
+        from snnspec.train.a2c_phase import A2CPhaseRun
+
+        return A2CPhaseRun
     raise TrainError(f"algorithm '{algorithm}' is not implemented")

@@ -1,0 +1,163 @@
+"""SMA's phase 1: A2C with truncated BPTT through the plastic synapses (the loop: ``phase_run.py``).
+
+One iteration is one window of ``bptt`` control steps of every robot, then one optimiser step:
+
+* **collect** (no graph): the actor steps closed-loop, carrying its whole state -- membranes (fresh every
+  control step under ``reset: per_input``), synaptic traces, eligibility traces, the per-robot plastic
+  deviation dW and the step counter t of the stabilisation schedule -- from window to window; a robot's state
+  is reset the step after its episode ends. Actions a ~ N(mean, std^2) from the phase's generator.
+* **update**: the window is re-run from its saved start state with the stored observations and the same
+  resets (``unroll``), this time under autograd, so the loss reaches mu and the rule's parameters through
+  the plastic dynamics of every step of the window (BPTT, cut at the window's start: the start state is
+  detached). With A_t the GAE advantages (``rollout.gae``) and R_t the returns,
+
+      L = -mean_t,b[ A_t,b log pi(a_t,b | s) ] + c_v mean (V_t,b - R_t,b)^2 - c_e H[pi]
+          + c_trace mean_t[ penalty(state_t) ]
+
+  where penalty is the mean square of the per-synapse rule state (eligibility traces, dW;
+  ``Runtime.trace_penalty``). Gradient norm clipped, Adam, lr x ``lr_decay`` per window (the paper's A2C).
+
+The re-run costs a second forward pass but keeps collection free of autograd (the environment runs between
+the steps) and lets the update be one graph of the whole window; the re-run's means equal the collected ones.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from snnspec.train.phase_run import PhaseRun
+from snnspec.train.rollout import Rollout
+
+
+@dataclass
+class Unrolled:
+    """The re-run of a window: per step the action mean, the value and the trace penalty; the final state."""
+
+    mean: Tensor  # [T, B, A]
+    value: Tensor  # [T, B]
+    penalty: Tensor  # [T]
+    state: dict[str, Tensor]
+
+
+def unroll(policy: Any, data: Rollout, penalty: bool = True) -> Unrolled:
+    """Re-run ``data``'s window from its start state, resetting robot b's state after each ``dones[t, b]``
+    (under autograd if enabled: BPTT through the whole window); ``penalty``: compute the trace penalty."""
+    state = dict(data.start_state)
+    means, values, pens = [], [], []
+    for t in range(data.T):
+        mean, state = policy.act(data.obs[t], data.privileged[t], state)
+        means.append(mean)
+        values.append(policy.value(data.obs[t], data.privileged[t]))
+        if penalty:
+            pens.append(policy.net.trace_penalty(state))
+        if bool(data.dones[t].any()):
+            state = policy.reset_rows(state, data.dones[t])
+    return Unrolled(torch.stack(means), torch.stack(values), torch.stack(pens) if pens else torch.zeros(0), state)
+
+
+class A2CPhaseRun(PhaseRun):
+    algorithm = "a2c"
+
+    def param_groups(self) -> list[dict[str, Any]]:
+        """Three groups: the actor tensors taken from the previous phase (``actor_lr``, default ``lr``), the
+        actor's new ones -- mu, the rule's parameters, the log std -- and the critic (``lr``)."""
+        actor, critic = self.policy.parameter_groups()
+        taken = {f"net.{k}" for k in self.transferred}
+        names = {id(p): n for n, p in self.policy.named_parameters()}
+        old = [p for p in actor if names[id(p)] in taken]
+        new = [p for p in actor if names[id(p)] not in taken]
+        lr = self.cfg.lr
+        return [{"params": old, "lr": self.cfg.actor_lr or lr, "name": "actor"},
+                {"params": new, "lr": lr, "name": "plastic"},
+                {"params": critic, "lr": lr, "name": "critic"}]
+
+    @torch.no_grad()
+    def collect(self) -> tuple[Rollout, dict[str, Any]]:
+        from snnspec.train.ppo import NonFiniteError
+
+        cfg, env, policy, dev = self.cfg, self.env, self.policy, self.device
+        T, B = cfg.bptt, cfg.num_envs
+        data = Rollout.empty(T, B, env.obs_dim, env.privileged_dim, env.action_dim, dev)
+        data.start_state = {k: v.clone() for k, v in self.state.items()}
+        obs, priv, state = self.obs.to(dev), self.priv.to(dev), self.state
+        std = policy.std
+        terms: dict[str, float] = {}
+        env_s = 0.0
+        for t in range(T):
+            mean, state = policy.act(obs, priv, state)
+            if not bool(torch.isfinite(mean).all()):
+                raise NonFiniteError("the action mean (collection)")
+            action = mean + std * torch.randn(mean.shape, generator=self.generator).to(dev)
+            data.obs[t], data.privileged[t], data.actions[t], data.mean[t] = obs, priv, action, mean
+            data.values[t] = policy.value(obs, priv)
+            a = time.perf_counter()
+            obs_n, priv_n, reward, done, truncated = self.step_env(action, terms, T)
+            env_s += time.perf_counter() - a
+            state = self.record_step(data, t, reward, done, truncated, state, {}, {})
+            obs, priv = obs_n.to(dev), priv_n.to(dev)
+        data.finish(policy.value(obs, priv), cfg.gamma, cfg.lam)
+        self.obs, self.priv, self.state = obs, priv, state
+        dw = [state[k] for k in policy.net.META["synapse_state"] if k.endswith("__dW")]
+        stats = {**self.episode_stats(), "reward_per_step": float(data.rewards.mean()),
+                 **{f"reward/{k}": v for k, v in terms.items()}, "time/env_s": env_s,
+                 "plastic/dW_norm": float(torch.stack([d.flatten(1).norm(dim=1).mean() for d in dw]).sum()) if dw else 0.0,
+                 "plastic/t_mean": float(state["t"].float().mean()) if "t" in state else 0.0}
+        return data, stats
+
+    def update(self, data: Rollout) -> dict[str, Any]:
+        from snnspec.train.ppo import NonFiniteError
+
+        cfg, policy = self.cfg, self.policy
+        u = unroll(policy, data, penalty=cfg.trace_penalty > 0)
+        adv = data.advantages
+        assert adv is not None and data.returns is not None
+        if cfg.normalize_advantages:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        log_prob = policy.distribution(u.mean).log_prob(data.actions).sum(-1)
+        policy_loss = -(adv * log_prob).mean()
+        value_loss = (u.value - data.returns).pow(2).mean()
+        entropy = policy.distribution(u.mean[:1, :1]).entropy().sum()
+        penalty = u.penalty.mean() if len(u.penalty) else torch.zeros(())
+        loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy * entropy + cfg.trace_penalty * penalty
+        if not bool(torch.isfinite(loss)):
+            raise NonFiniteError("the A2C loss")
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grads = {g["name"]: _grad_norm(g["params"]) for g in self.optimizer.param_groups}
+        norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+        if not bool(torch.isfinite(norm)):
+            raise NonFiniteError("the gradient")
+        self.optimizer.step()
+        for g in self.optimizer.param_groups:
+            g["lr"] *= cfg.lr_decay
+        return {"loss/policy": float(policy_loss.detach()), "loss/value": float(value_loss.detach()),
+                "entropy": float(entropy.detach()), "loss/trace_penalty": float(penalty.detach()), "grad_norm": float(norm),
+                **{f"grad/{k}": v for k, v in grads.items()},
+                "replay_error": float((u.mean.detach() - data.mean).abs().max()),
+                "lr": float(self.optimizer.param_groups[0]["lr"]), "std": float(policy.std.mean())}
+
+    def iterate(self) -> dict[str, Any]:
+        a = time.perf_counter()
+        data, stats = self.collect()
+        b = time.perf_counter()
+        upd = self.update(data)
+        c = time.perf_counter()
+        n = self.cfg.num_envs * self.cfg.bptt
+        return {**stats, **upd, "time/collect_s": b - a, "time/update_s": c - b,
+                "env_steps_per_s": n / max(b - a, 1e-9), "samples_per_s": n / max(c - a, 1e-9)}
+
+    def columns(self) -> list[str]:
+        return (self.common_columns()
+                + ["loss/policy", "loss/value", "entropy", "loss/trace_penalty", "grad_norm", "grad/actor",
+                   "grad/plastic", "grad/critic", "replay_error", "lr", "std", "plastic/dW_norm", "plastic/t_mean"]
+                + self.tail_columns() + ["samples_per_s"])
+
+
+def _grad_norm(params: list[torch.nn.Parameter]) -> float:
+    gs = [p.grad.detach().flatten() for p in params if p.grad is not None]
+    return float(torch.cat(gs).norm()) if gs else 0.0
