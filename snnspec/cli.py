@@ -194,6 +194,7 @@ def train(
     device: Annotated[str, typer.Option("--device", metavar="DEVICE", help="where the networks and the update run: cpu or cuda (the environment stays on the CPU)")] = "cpu",
     threads: Annotated[Optional[int], typer.Option("--threads", min=1, metavar="N", help="threads for torch and MuJoCo (default: the env's nthread)")] = None,
     set_: Annotated[list[str], typer.Option("--set", metavar="KEY=VALUE", help="override a value of the experiment, e.g. --set phases.pretrain.lr=5e-4 (repeatable; YAML values)")] = [],
+    start_from: Annotated[Optional[Path], typer.Option("--start-from", metavar="POLICY", help="a policy folder the first phase run starts from, instead of the previous phase's result in the run directory (e.g. --phase sma --start-from policies/sma_nonplastic_cpu)")] = None,
 ) -> None:
     """Train an experiment spec (kind: experiment): its phases in order, each from the previous one's policy.
 
@@ -211,11 +212,13 @@ def train(
             _fail("error: give either --resume DIR or --run-dir DIR, not both")
         exp = load_experiment(spec, profile=profile, overrides=set_)
         root = resume if resume is not None else (run_dir or default_run_dir(exp))
+        if start_from is not None and not (start_from / "weights.pt").is_file():
+            _fail(f"error: --start-from {start_from}: not a policy folder (no weights.pt)")
         bar = _TrainProgress()
         try:
             with bar:
                 summaries = run_train(exp, root, seed=seed, phases=phase or None, device=device, resume=resume is not None,
-                                      threads=threads, progress=bar.update, echo=bar.echo)
+                                      threads=threads, start_from=start_from, progress=bar.update, echo=bar.echo)
         except TrainError as exc:
             _fail(f"error: {exc}", exc.code)
         except KeyboardInterrupt:

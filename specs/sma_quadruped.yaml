@@ -73,6 +73,35 @@ phases:
     policy: sma_estimator.yaml
     env:
       randomization: {motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true}}
+      history_len: 50
+    num_envs: 2048
+    steps_per_env: 30
+    iterations: 1000
+    lr: 5.0e-4
+    init_std: 0.3
+    actor: {steps_per_input: 4, reset: per_input}
+    walk_test: {every: 25}
+
+  # the plastic SNN without SMA (the adapt test's and Table 1's "plastic SNN"): the same plastic layer and
+  # A2C, with learned constant modulators instead of mu(e)
+  plastic:
+    algorithm: a2c
+    doc: the plastic baseline, A2C like phase 1 from the pre-trained SNN, constant modulators
+    policy: sma_plastic.yaml
+    start_from: pretrain
+    env:
+      randomization: {motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true}}
+    num_envs: 2048
+    bptt: 30
+    iterations: 5000
+    lr: 3.0e-4
+    lr_decay: 0.999
+    entropy: 0.005
+    trace_penalty: 1.0e-2
+    actor_lr: 3.0e-5
+    init_std: 0.3
+    actor: {steps_per_input: 4, reset: per_input}
+    walk_test: {every: 25}
 
 default_profile: cpu
 
@@ -99,6 +128,8 @@ profiles:
     phases.sma.iterations: 500
     phases.estimator.num_envs: 256
     phases.estimator.iterations: 200
+    phases.plastic.num_envs: 256
+    phases.plastic.iterations: 500
   # every phase end to end in about two minutes (CI)
   smoke:
     env.episode_length_s: 2.0
@@ -112,4 +143,10 @@ profiles:
     phases.sma.iterations: 2
     phases.sma.walk_test: {every: 2, robots: 4, seconds: 1.0, skip_s: 0.5}
     phases.estimator.num_envs: 8
+    phases.estimator.steps_per_env: 10
     phases.estimator.iterations: 2
+    phases.estimator.walk_test: {every: 2, robots: 4, seconds: 1.0, skip_s: 0.5}
+    phases.plastic.num_envs: 8
+    phases.plastic.bptt: 10
+    phases.plastic.iterations: 2
+    phases.plastic.walk_test: {every: 2, robots: 4, seconds: 1.0, skip_s: 0.5}

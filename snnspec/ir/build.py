@@ -50,6 +50,16 @@ class IR:
         edges = [d["ir"] for _, _, d in self.graph.edges(data=True) if d["ir"].kind == "projection"]
         return sorted(edges, key=lambda e: e.index)
 
+    def inputs_read(self, outputs: list[str] | tuple[str, ...]) -> list[str]:
+        """The network inputs that the named outputs depend on (their ancestors in the graph): a deployed
+        policy's ``action`` may not read ``privileged`` even though its training targets do."""
+        wanted = self.graph.graph["outputs"]
+        found: set[str] = set()
+        for name in outputs:
+            node = wanted[name]["node"] if name in wanted else name
+            found |= {n for n in nx.ancestors(self.graph, node) | {node} if self.node(n).kind == "input"}
+        return sorted(found)
+
     @property
     def schedule(self) -> list[dict[str, Any]]:
         return self.graph.graph["schedule"]

@@ -64,16 +64,21 @@ class A2CPhaseRun(PhaseRun):
     algorithm = "a2c"
 
     def param_groups(self) -> list[dict[str, Any]]:
-        """Three groups: the actor tensors taken from the previous phase (``actor_lr``, default ``lr``), the
-        actor's new ones -- mu, the rule's parameters, the log std -- and the critic (``lr``)."""
+        """Three groups: the network's weights (``actor_lr``, default ``lr``: pre-trained in the phases before);
+        what plasticity adds -- the modules that feed the modulators (mu), the rules' learnable parameters --
+        with the log std (``lr``); the critic (``lr``)."""
         actor, critic = self.policy.parameter_groups()
-        taken = {f"net.{k}" for k in self.transferred}
+        ir = self.policy.net.ir
+        feeders = {src for m in ir.nodes("modulator") for src in ir.graph.predecessors(m.name)}
+        rule_params = {f"net.params.{e.name}__{k}" for e in ir.projections() if e.plastic for k in e.rule_params}
         names = {id(p): n for n, p in self.policy.named_parameters()}
-        old = [p for p in actor if names[id(p)] in taken]
-        new = [p for p in actor if names[id(p)] not in taken]
+
+        def plastic(n: str) -> bool:
+            return n == "log_std" or n in rule_params or any(n.startswith(f"net.mods.{f}.") for f in feeders)
+
         lr = self.cfg.lr
-        return [{"params": old, "lr": self.cfg.actor_lr or lr, "name": "actor"},
-                {"params": new, "lr": lr, "name": "plastic"},
+        return [{"params": [p for p in actor if not plastic(names[id(p)])], "lr": self.cfg.actor_lr or lr, "name": "actor"},
+                {"params": [p for p in actor if plastic(names[id(p)])], "lr": lr, "name": "plastic"},
                 {"params": critic, "lr": lr, "name": "critic"}]
 
     @torch.no_grad()
@@ -139,7 +144,7 @@ class A2CPhaseRun(PhaseRun):
                 "entropy": float(entropy.detach()), "loss/trace_penalty": float(penalty.detach()), "grad_norm": float(norm),
                 **{f"grad/{k}": v for k, v in grads.items()},
                 "replay_error": float((u.mean.detach() - data.mean).abs().max()),
-                "lr": float(self.optimizer.param_groups[0]["lr"]), "std": float(policy.std.mean())}
+                "lr": float(self.optimizer.param_groups[0]["lr"]), "std": float(policy.std.detach().mean())}
 
     def iterate(self) -> dict[str, Any]:
         a = time.perf_counter()

@@ -100,15 +100,28 @@ class ActorCritic(nn.Module):
     def value(self, obs: Tensor, privileged: Tensor) -> Tensor:
         """The critic alone, ``[..., B]``: the module behind the spec's ``value`` output on its sources (no
         network step; the critic of an actor-critic spec reads the inputs, not the populations)."""
-        name = self.net.META["outputs"]["value"]
-        meta = self.net.META["modules"].get(name)
-        if meta is None or meta["module"] != "mlp":
-            raise ValueError(f"the value output '{name}' is not an MLP module over the inputs")
-        x = self._inputs(obs, privileged)
-        return self.net.mods[name](torch.cat([x[s] for s in meta["sources"]], -1)).squeeze(-1)
+        return self.module(self.net.META["outputs"]["value"], self._inputs(obs, privileged)).squeeze(-1)
 
-    def _inputs(self, obs: Tensor, privileged: Tensor) -> dict[str, Tensor]:
-        return {"obs": obs.to(self.device, self.dtype), "privileged": privileged.to(self.device, self.dtype)}
+    def module(self, name: str, x: dict[str, Tensor]) -> Tensor:
+        """A module of the spec (an MLP, a history convolution) on its input sources ``x`` alone."""
+        meta = self.net.META["modules"].get(name)
+        if meta is None or not all(s in x for s in meta["sources"]):
+            raise ValueError(f"'{name}' is not a module over the inputs {sorted(x)}")
+        src = meta["sources"]
+        return self.net.mods[name](x[src[0]] if len(src) == 1 else torch.cat([x[s] for s in src], -1))
+
+    @property
+    def reads_history(self) -> bool:
+        """Whether the actor reads the (observation, action) history (an estimator-driven policy)."""
+        return "history" in self.net.ir.inputs_read(["action"])
+
+    def _inputs(self, obs: Tensor, privileged: Tensor | None, history: Tensor | None = None) -> dict[str, Tensor]:
+        x = {"obs": obs.to(self.device, self.dtype)}
+        if privileged is not None:
+            x["privileged"] = privileged.to(self.device, self.dtype)
+        if history is not None:
+            x["history"] = history.to(self.device, self.dtype)
+        return x
 
     def _driven(self, x: dict[str, Tensor], state: dict[str, Tensor], outputs: tuple[str, ...]
                 ) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
@@ -138,14 +151,31 @@ class ActorCritic(nn.Module):
         fr = {p: float(out[p].float().mean()) for p in extra}
         return out["action"], value.squeeze(-1), state, fr
 
-    def act(self, obs: Tensor, privileged: Tensor, state: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
-        """The deterministic policy (the mean) for evaluations; the critic is not run."""
-        x = self._inputs(obs, privileged)
+    def act(self, obs: Tensor, privileged: Tensor | None, state: dict[str, Tensor], history: Tensor | None = None
+            ) -> tuple[Tensor, dict[str, Tensor]]:
+        """The deterministic policy (the mean) for evaluations and SMA's phases; the critic is not run.
+        ``history`` ([B, H, 60]) feeds an estimator-driven actor."""
+        x = self._inputs(obs, privileged, history)
         if self.drive.plain:
             out, state = self.net.step(x, state, outputs=("action",))
         else:
             out, state = self._driven(x, state, ("action",))
         return out["action"], state
+
+    def probe(self, obs: Tensor, privileged: Tensor | None, state: dict[str, Tensor], probes: tuple[str, ...],
+              history: Tensor | None = None) -> tuple[Tensor, dict[str, Tensor], dict[str, Tensor]]:
+        """``act`` that also returns ``probes`` (outputs or populations) of the control step's last network
+        step, [B, ...] (the adapt test's modulators and spike raster)."""
+        x = self._inputs(obs, privileged, history)
+        if self.drive.plain:
+            out, state = self.net.step(x, state, outputs=("action", *probes))
+            return out["action"], state, {k: out[k] for k in probes}
+        K = self.drive.steps_per_input
+        out, state = self.net.run({k: v.unsqueeze(0).expand(K, *v.shape) for k, v in x.items()},
+                                  {**state, **self.fresh_neurons(obs.shape[0])} if self.drive.reset == "per_input" else state,
+                                  outputs=("action", *probes))
+        action = out["action"].mean(0) if self.drive.readout == "mean" else out["action"][-1]
+        return action, state, {k: out[k][-1] for k in probes}
 
     def window(self, obs: Tensor, privileged: Tensor, start: dict[str, Tensor], dones: Tensor) -> tuple[Tensor, Tensor]:
         """Re-run a ``[T, B]`` window: (mean [T, B, A], value [T, B]). Robot b's first piece starts from

@@ -67,14 +67,24 @@ class ActorDrive(Model):
     readout: Literal["mean", "last"] = "mean"
 
 
-class PPOPhase(Model):
-    """PPO for a stateful actor (``snnspec/train/ppo.py``); defaults are the paper's pre-training settings."""
+class PhaseBase(Model):
+    """What every phase has: whether it runs, its network spec and environment changes, the policy it starts
+    from, its time budget, checkpoints and walk test."""
 
-    algorithm: Literal["ppo"]
     doc: str = ""
     enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
     policy: Optional[str] = Field(None, description="network spec trained here (default: the experiment's)")
     env: EnvSection = Field(default_factory=EnvSection, description="env fields changed for this phase")  # type: ignore[valid-type]
+    start_from: Optional[Name] = Field(None, description="the phase whose policy this one starts from (default: the previous enabled phase)")
+    checkpoint_every: PosInt = Field(50, description="iterations between kept checkpoints (resume state: every iteration)")
+    max_minutes: Optional[PosFloat] = Field(None, description="wall-clock budget of the phase")
+    walk_test: WalkTest = Field(default_factory=WalkTest)
+
+
+class PPOPhase(PhaseBase):
+    """PPO for a stateful actor (``snnspec/train/ppo.py``); defaults are the paper's pre-training settings."""
+
+    algorithm: Literal["ppo"]
     num_envs: PosInt = 10_000
     steps_per_env: PosInt = 25
     iterations: PosInt = 2000
@@ -96,12 +106,9 @@ class PPOPhase(Model):
     max_grad_norm: PosFloat = 1.0
     init_std: PosFloat = 1.0
     actor: ActorDrive = Field(default_factory=ActorDrive)
-    checkpoint_every: PosInt = Field(50, description="iterations between kept checkpoints (resume state: every iteration)")
-    max_minutes: Optional[PosFloat] = Field(None, description="wall-clock budget of the phase")
-    walk_test: WalkTest = Field(default_factory=WalkTest)
 
 
-class DistillPhase(Model):
+class DistillPhase(PhaseBase):
     """Behaviour cloning with DAgger (Ross et al. 2011): the phase's policy (the student) learns to output the
     ``teacher``'s action on the states it visits. Each control step the teacher's action is executed with
     probability beta = max(0, 1 - iteration / beta_iterations) per robot, else the student's (plus
@@ -109,10 +116,6 @@ class DistillPhase(Model):
     ``value_coef`` times the critic's GAE regression, so the next phase starts with a fitted critic."""
 
     algorithm: Literal["distill"]
-    doc: str = ""
-    enabled: bool = True
-    policy: Optional[str] = None
-    env: EnvSection = Field(default_factory=EnvSection)  # type: ignore[valid-type]
     teacher: str = Field(min_length=1, description="an rsl_rl actor checkpoint (.pt) or an snnspec policy folder, relative to this file")
     num_envs: PosInt = 1024
     steps_per_env: PosInt = 24
@@ -129,19 +132,12 @@ class DistillPhase(Model):
     max_grad_norm: PosFloat = 1.0
     init_std: PosFloat = Field(1.0, description="the action std the phase's policy is saved with")
     actor: ActorDrive = Field(default_factory=ActorDrive)
-    checkpoint_every: PosInt = 50
-    max_minutes: Optional[PosFloat] = None
-    walk_test: WalkTest = Field(default_factory=WalkTest)
 
 
-class A2CPhase(Model):
+class A2CPhase(PhaseBase):
     """SMA's A2C with truncated BPTT through the plastic synapses (the paper's phase 1)."""
 
     algorithm: Literal["a2c"]
-    doc: str = ""
-    enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
-    policy: Optional[str] = None
-    env: EnvSection = Field(default_factory=EnvSection)  # type: ignore[valid-type]
     num_envs: PosInt = 2048
     bptt: PosInt = Field(30, description="steps per truncated-BPTT window (one optimiser step per window)")
     iterations: PosInt = 5000
@@ -160,9 +156,6 @@ class A2CPhase(Model):
     normalize_advantages: bool = True
     init_std: PosFloat = 1.0
     actor: ActorDrive = Field(default_factory=ActorDrive)
-    checkpoint_every: PosInt = 50
-    max_minutes: Optional[PosFloat] = None
-    walk_test: WalkTest = Field(default_factory=WalkTest)
 
 
     @property
@@ -170,21 +163,19 @@ class A2CPhase(Model):
         return self.bptt
 
 
-class EstimatorPhase(Model):
+class EstimatorPhase(PhaseBase):
     """SMA's phase 2: the estimator phi regresses mu's modulators on-policy (RMA's phase 2)."""
 
     algorithm: Literal["estimator"]
-    doc: str = ""
-    enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
-    policy: Optional[str] = None
-    env: EnvSection = Field(default_factory=EnvSection)  # type: ignore[valid-type]
     num_envs: PosInt = 2048
     steps_per_env: PosInt = 30
     iterations: PosInt = 1000
     lr: PosFloat = 5e-4
-    checkpoint_every: PosInt = 50
-    max_minutes: Optional[PosFloat] = None
-    walk_test: WalkTest = Field(default_factory=WalkTest)
+    epochs: PosInt = Field(4, description="passes of the regression over each window's samples")
+    minibatches: PosInt = 4
+    action_noise: Annotated[float, Field(ge=0)] = Field(0.0, description="std of the noise on the executed actions (0: the mean)")
+    init_std: PosFloat = Field(1.0, description="the action std the phase's policy is saved with")
+    actor: ActorDrive = Field(default_factory=ActorDrive)
 
 
 Phase = Annotated[Union[PPOPhase, DistillPhase, A2CPhase, EstimatorPhase], Field(discriminator="algorithm")]
@@ -405,6 +396,10 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
             policy = _resolve_policy(settings.policy or spec.policy, base, merged, where)
             own = prune_none(settings.env.model_dump())
             env = _env_config(_merge_env(env_base, own), merged, ("phases", pname, "env"), own)
+            if settings.start_from is not None and (settings.start_from not in spec.phases or settings.start_from == pname):
+                others = [n for n in spec.phases if n != pname]
+                raise merged.error(("phases", pname, "start_from"), f"no phase '{settings.start_from}' to start from"
+                                   f"{did_you_mean(settings.start_from, others)}; the other phases: {', '.join(others)}")
             teacher = None
             if isinstance(settings, DistillPhase):
                 teacher = (FsPath(settings.teacher) if FsPath(settings.teacher).is_absolute() else base / settings.teacher).resolve()

@@ -32,7 +32,7 @@ import yaml
 from snnspec.train.experiment import Experiment, PhasePlan
 
 #: what each algorithm needs to run; algorithms the spec language knows but this version cannot run are absent
-IMPLEMENTED = ("ppo", "distill", "a2c")
+IMPLEMENTED = ("ppo", "distill", "a2c", "estimator")
 
 
 class TrainError(Exception):
@@ -125,11 +125,12 @@ def configure_threads(n: int) -> None:
 
 
 def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: list[str] | None = None,
-          device: str = "cpu", resume: bool = False, threads: int | None = None,
+          device: str = "cpu", resume: bool = False, threads: int | None = None, start_from: Path | None = None,
           progress: Callable[[str, int, int, dict[str, Any]], None] | None = None,
           echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the experiment's enabled phases (or those named in ``phases``, in the experiment's order) in
-    ``run_root``; returns each phase's summary."""
+    ``run_root``; returns each phase's summary. ``start_from`` (a policy folder) initialises the first phase
+    that runs here instead of the previous phase's result."""
     seed = exp.spec.seed if seed is None else seed
     enabled = [p for p in exp.phases if p.settings.enabled]
     if phases:
@@ -161,9 +162,14 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
         if plan.name not in order:
             raise TrainError(f"phase '{plan.name}' is disabled (enabled: false) in this experiment or profile")
         k = order.index(plan.name)
-        previous = run.phase(order[k - 1]) / "policy" if k > 0 else None
-        if previous is not None and not (previous / "weights.pt").is_file():
-            raise TrainError(f"phase '{plan.name}' starts from phase '{order[k - 1]}''s policy, which {run.root} does not hold yet; run that phase first")
+        before = plan.settings.start_from or (order[k - 1] if k > 0 else None)
+        previous = run.phase(before) / "policy" if before else None
+        if start_from is not None:
+            previous, start_from = start_from, None
+        elif (run.phase(plan.name) / "checkpoint.pt").is_file():
+            previous = None  # a resumed phase: its checkpoint holds the weights
+        elif previous is not None and not (previous / "weights.pt").is_file():
+            raise TrainError(f"phase '{plan.name}' starts from phase '{before}''s policy, which {run.root} does not hold yet; run that phase first")
         runner = phase_class(plan.algorithm)(plan, run.phase(plan.name), seed=seed + k, device=device,
                                              start_from=previous, progress=progress, echo=echo)
         summaries[plan.name] = runner.run()
@@ -184,4 +190,8 @@ def phase_class(algorithm: str) -> Any:
         from snnspec.train.a2c_phase import A2CPhaseRun
 
         return A2CPhaseRun
+    if algorithm == "estimator":
+        from snnspec.train.estimator_phase import EstimatorPhaseRun
+
+        return EstimatorPhaseRun
     raise TrainError(f"algorithm '{algorithm}' is not implemented")

@@ -46,8 +46,9 @@ def walk_test(policy: Any, env: EnvConfig, settings: Any) -> dict[str, Any]:
         skip = min(int(round(settings.skip_s / sim_env.dt)), steps - 1)
         vel = []
         dev = policy.device
+        history = policy.reads_history
         for t in range(steps):
-            action, state = policy.act(obs.to(dev), priv.to(dev), state)
+            action, state = policy.act(obs.to(dev), priv.to(dev), state, sim_env.history.to(dev) if history else None)
             obs, priv, *_ = sim_env.step(action.to("cpu"))
             if t >= skip:
                 vel.append(trunk_velocity(sim_env.sim))
