@@ -1,0 +1,100 @@
+"""SMA's phases end to end on the smoke profile: pre-training, phase 1 (A2C through the plastic synapses),
+phase 2 (the estimator), the plastic baseline; resume of phase 1; phase 2 reduces the MSE to mu; the deployed
+estimator policy reads no privileged input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from snnspec import policy as policy_io
+from snnspec.train import checkpoint as ckpt
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEC = ROOT / "specs" / "sma_quadruped.yaml"
+FAST = ["--profile", "smoke", "--threads", "1", "--set", "env.nthread=1"]
+
+
+def train(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snnspec.cli", "train", str(SPEC), *FAST, *args],
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("sma") / "run"
+    r = train("--run-dir", str(root))  # every enabled phase: pretrain, sma, estimator, plastic
+    assert r.returncode == 0, r.stderr
+    return root
+
+
+def test_every_phase_runs_and_leaves_a_policy(run: Path) -> None:
+    for phase in ("pretrain", "sma", "estimator", "plastic"):
+        done = json.loads((run / phase / "done.json").read_text())
+        assert done["iterations"] == 2 if phase != "pretrain" else done["iterations"] == 3, phase
+        assert (run / phase / "policy" / "weights.pt").is_file()
+    sma = rows(run / "sma" / "metrics.csv")
+    assert all(float(r["replay_error"]) < 1e-5 for r in sma)  # the update re-ran the collected window
+    assert all(float(r["plastic/dW_norm"]) > 0 for r in sma)  # the synapses moved while the robots walked
+    assert all(float(r["grad/plastic"]) > 0 for r in sma)  # mu and the trace rates learn
+    pol = policy_io.load(run / "sma" / "policy")
+    assert pol.drive.steps_per_input == 4 and pol.drive.reset == "per_input"
+    assert "plastic__dW" in pol.carried_state
+
+
+def test_sma_starts_from_the_pretrained_weights(run: Path) -> None:
+    pre = torch.load(run / "pretrain" / "policy" / "weights.pt", weights_only=True)["net"]
+    first = ckpt.load(run / "sma" / "ckpt_000002.pt")  # after 2 small steps at actor_lr
+    w0 = first["policy"]["net.params.plastic__W"]
+    assert torch.allclose(w0, pre["params.h2_h3__W"], atol=1e-3) and not torch.equal(w0, pre["params.h2_h3__W"])
+
+
+def test_phase_one_resumes_bit_for_bit(run: Path, tmp_path: Path) -> None:
+    """A crash after iteration 1 (its resume state kept): the resumed run ends where the uninterrupted one did."""
+    start = ["--phase", "sma", "--start-from", str(run / "pretrain" / "policy"), "--set", "phases.sma.checkpoint_every=1"]
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert train(*start, "--run-dir", str(full)).returncode == 0
+    shutil.copytree(full, cut)
+    (cut / "sma" / "done.json").unlink()
+    shutil.copy(cut / "sma" / "ckpt_000001.pt", cut / "sma" / "checkpoint.pt")
+    r = train(*start, "--resume", str(cut))
+    assert r.returncode == 0, r.stderr
+    a = torch.load(full / "sma" / "policy" / "weights.pt", weights_only=True)["net"]
+    b = torch.load(cut / "sma" / "policy" / "weights.pt", weights_only=True)["net"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_the_estimator_phase_reduces_the_mse_to_mu(run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "est"
+    r = train("--phase", "estimator", "--start-from", str(run / "sma" / "policy"), "--run-dir", str(out),
+              "--set", "phases.estimator.iterations=5", "--set", "phases.estimator.epochs=8")
+    assert r.returncode == 0, r.stderr
+    mse = [float(r["loss/mse_first"]) for r in rows(out / "estimator" / "metrics.csv")]
+    assert mse[-1] < 0.7 * mse[0], mse  # measured on each new window before its update
+
+
+def test_the_deployed_estimator_policy_reads_no_privileged_input(run: Path) -> None:
+    pol = policy_io.load(run / "estimator" / "policy")
+    assert pol.net.ir.inputs_read(["action"]) == ["history", "obs"]
+    assert "privileged" in pol.net.ir.inputs_read(["target"])  # mu, phase 2's regression target, does
+    g = torch.Generator().manual_seed(0)
+    B = 3
+    obs, history = torch.randn(B, 48, generator=g), torch.randn(B, 50, 60, generator=g)
+    state = pol.init_state(B)
+    with torch.no_grad():
+        a, _ = pol.act(obs, torch.rand(B, 4, generator=g), state, history)
+        b, _ = pol.act(obs, torch.full((B, 4), float("nan")), state, history)
+        c, _ = pol.act(obs, None, state, history)
+    assert torch.isfinite(a).all() and torch.equal(a, b) and torch.equal(a, c)
