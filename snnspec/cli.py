@@ -1,4 +1,4 @@
-"""The ``snnspec`` command line: validate, compile, run, train and schema.
+"""The ``snnspec`` command line: validate, compile, run, train, adapt-test and schema.
 
 Exit codes: 0 success, 2 invalid spec or usage, 1 an internal error (a bug: please report it). Set
 ``SNNSPEC_DEBUG=1`` to see the traceback of an internal error.
@@ -270,6 +270,75 @@ class _TrainProgress:
         self.bar.update(self.tasks[phase], completed=iteration, info=info)
         if not self.live and (iteration == 1 or iteration % 10 == 0 or iteration == total or "walk/vx" in row and row["walk/vx"] is not None):
             self.console.print(f"{phase} {iteration}/{total}: {info}", highlight=False)
+
+
+@app.command("adapt-test")
+def adapt_test(
+    run_dir: Annotated[Optional[Path], typer.Argument(help="a run directory of snnspec train: its pretrain, plastic, sma and estimator policies are compared", show_default=False, metavar="RUN")] = None,
+    policy: Annotated[list[str], typer.Option("--policy", metavar="LABEL=DIR", help="another contender: a policy folder under a label (repeatable), e.g. 'non-adaptive SNN=policies/sma_nonplastic_cpu'")] = [],
+    scenario: Annotated[list[str], typer.Option("--scenario", metavar="NAME", help="motor_gain (1.0 -> 0.8) or kp (20 -> 12.5); repeatable (default: both)")] = [],
+    robots: Annotated[int, typer.Option("--robots", min=1, help="robots per contender and scenario")] = 64,
+    seconds: Annotated[float, typer.Option("--seconds", min=6.0, help="episode length (s)")] = 20.0,
+    step_at: Annotated[float, typer.Option("--step-at", min=5.0, help="when the parameter steps (s)")] = 10.0,
+    seed: Annotated[int, typer.Option("--seed", help="the robots' seed (held out from training)")] = 12345,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="where adapt_test.json and the PNG figures go (default: RUN/adapt_test, else adapt_test/)")] = None,
+    threads: Annotated[int, typer.Option("--threads", min=1, metavar="N", help="torch threads")] = 2,
+) -> None:
+    """Step a motor parameter mid-episode and compare how the policies recover.
+
+    Flat ground, a 0.5 m/s forward command, nominal parameters until --step-at, then the motor gain 1.0 -> 0.8
+    (or Kp 20 -> 12.5) without a reset. Prints per contender the forward velocity and tracking reward in the
+    5 s before the step, the first 2 s after it and the last 5 s; writes adapt_test.json, the velocity over
+    time and, for plastic policies, modulators, ||dW|| and a spike raster of the plastic layer."""
+
+    @_guard
+    def body() -> None:
+        import json
+
+        from snnspec import policy as policy_io
+        from snnspec.train import adapt_test as at
+        from snnspec.train.runner import configure_threads
+
+        named = []
+        for item in policy:
+            label, sep, folder = item.partition("=")
+            if not sep or not label or not folder:
+                _fail(f"error: --policy {item}: expected LABEL=DIR")
+            named.append((label, Path(folder)))
+        if run_dir is not None and not run_dir.is_dir():
+            _fail(f"error: {run_dir}: no such run directory")
+        pairs = at.contenders(run_dir, named)
+        if not pairs:
+            _fail("error: no policies to test: give a run directory with trained phases, or --policy LABEL=DIR")
+        bad = [s for s in scenario if s not in at.SCENARIOS]
+        if bad:
+            _fail(f"error: --scenario {bad[0]}: choose from {', '.join(at.SCENARIOS)}")
+        if step_at + 2 > seconds or seconds - 5 < step_at:
+            _fail(f"error: --step-at {step_at:g} must leave at least 5 s after it (--seconds {seconds:g})")
+        configure_threads(threads)
+        loaded = []
+        for label, folder in pairs:
+            try:
+                loaded.append((label, folder, policy_io.load(folder)))
+            except policy_io.PolicyError as exc:
+                _fail(f"error: {exc}")
+        target = out or ((run_dir / "adapt_test") if run_dir is not None else Path("adapt_test"))
+        traces, report = [], {"robots": robots, "seconds": seconds, "step_at": step_at, "seed": seed, "results": []}
+        for sc in scenario or list(at.SCENARIOS):
+            typer.echo(f"\n{at.SCENARIOS[sc][3]} at t = {step_at:g} s ({robots} robots, {seconds:g}-s episodes, command 0.5 m/s)")
+            typer.echo(f"{'contender':<22} {'vx before':>9} {'first 2s':>9} {'last 5s':>9}   {'track before':>12} {'first 2s':>9} {'last 5s':>9}  falls")
+            for label, folder, pol in loaded:
+                tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed)
+                traces.append(tr)
+                s = tr.summary(seconds)
+                report["results"].append({"contender": label, "policy": str(folder), "scenario": sc, **s})
+                typer.echo(f"{label:<22} {s['vx_before']:>9.3f} {s['vx_after_2s']:>9.3f} {s['vx_last_5s']:>9.3f}   "
+                           f"{s['tracking_before']:>12.3f} {s['tracking_after_2s']:>9.3f} {s['tracking_last_5s']:>9.3f}  {s['falls']:>5}")
+        written = at.figures(traces, target, seconds)
+        (target / "adapt_test.json").write_text(json.dumps(report, indent=2) + "\n")
+        typer.echo(f"\nwrote {target / 'adapt_test.json'} and {len(written)} figures in {target}")
+
+    body()
 
 
 @app.command()

@@ -108,6 +108,8 @@ class ActorCritic(nn.Module):
         if meta is None or not all(s in x for s in meta["sources"]):
             raise ValueError(f"'{name}' is not a module over the inputs {sorted(x)}")
         src = meta["sources"]
+        if not src:  # a learned constant: the leading shape of any input
+            return self.net.mods[name](next(iter(x.values())))
         return self.net.mods[name](x[src[0]] if len(src) == 1 else torch.cat([x[s] for s in src], -1))
 
     @property

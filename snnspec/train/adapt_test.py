@@ -1,0 +1,211 @@
+"""The adaptation test: a motor parameter steps in the middle of an episode; who recovers?
+
+``robots`` robots on flat ground walk a fixed (0.5, 0, 0) command for ``seconds`` without auto-reset, all with
+the nominal parameters (motor gain 1, Kp 20, Kd 0.5, friction 1), until at ``step_at`` seconds one parameter
+steps (``QuadrupedEnv.set_parameters``, no reset): the motor gain 1.0 -> 0.8, or Kp 20 -> 12.5. Per control
+step it records the mean over robots of the trunk-frame forward velocity and of the tracking reward
+exp(-|v_xy - c_xy|^2 / 0.25) (legged_gym's, unscaled, in [0, 1]); for a plastic policy also the modulators
+(the output of the module feeding them: mu, phi or the learned constants), the Frobenius norm of each robot's
+plastic deviation dW and robot 0's spikes of the plastic layer's post population.
+
+Windows of the summary: the 5 s before the step, the first 2 s after it, the last 5 s of the episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+SCENARIOS: dict[str, tuple[int, float, float, str]] = {
+    "motor_gain": (0, 1.0, 0.8, "motor gain 1.0 -> 0.8"),
+    "kp": (1, 20.0, 12.5, "Kp 20 -> 12.5"),
+}
+NOMINAL = (1.0, 20.0, 0.5, 1.0)  # motor gain, Kp, Kd, friction
+TRACKING_SIGMA = 0.25
+#: the labels of a run directory's phases, in the order they are compared
+RUN_PHASES = {"pretrain": "non-adaptive SNN", "plastic": "plastic SNN (no mu)", "sma": "SMA (mu, expert)",
+              "estimator": "SMA (phi)"}
+
+
+@dataclass
+class Trace:
+    """One contender in one scenario: per control step (means over robots) and the plastic layer's record."""
+
+    name: str
+    scenario: str
+    dt: float
+    step_at: float
+    vx: np.ndarray
+    tracking: np.ndarray
+    falls: int
+    modulators: np.ndarray | None = None  # [S, M] mean over robots
+    dw_norm: np.ndarray | None = None  # [S] mean over robots
+    raster: np.ndarray | None = None  # [S, N] robot 0's post spikes (the control step's last network step)
+    layer: str = ""
+    split: list[tuple[str, int, int]] = field(default_factory=list)  # (modulator name, start, end) of the routes
+
+    def window(self, a: float, b: float) -> slice:
+        return slice(int(round(a / self.dt)), int(round(b / self.dt)))
+
+    def summary(self, seconds: float) -> dict[str, Any]:
+        w = {"before": self.window(self.step_at - 5, self.step_at), "after_2s": self.window(self.step_at, self.step_at + 2),
+             "last_5s": self.window(seconds - 5, seconds)}
+        out: dict[str, Any] = {"falls": self.falls}
+        for k, s in w.items():
+            out[f"vx_{k}"] = round(float(self.vx[s].mean()), 4)
+            out[f"tracking_{k}"] = round(float(self.tracking[s].mean()), 4)
+        out["recovered"] = round(out["vx_last_5s"] - out["vx_after_2s"], 4)
+        out["retained"] = round(out["vx_last_5s"] / out["vx_before"], 4) if out["vx_before"] else None
+        if self.dw_norm is not None:
+            out["dW_norm_before"] = float(self.dw_norm[w["before"]].mean())
+            out["dW_norm_last_5s"] = float(self.dw_norm[w["last_5s"]].mean())
+        return out
+
+
+def plastic_layer(policy: Any) -> tuple[str, str, str, list[tuple[str, int, int]]] | None:
+    """(projection, post population, feeding module, routes) of the policy's first plastic projection that
+    takes modulators, or None."""
+    ir = policy.net.ir
+    for e in ir.projections():
+        if not e.plastic:
+            continue
+        routes, feeder = [], ""
+        for m in ir.nodes("modulator"):
+            if not m.name.startswith(f"{e.name}."):
+                continue
+            for src, _, d in ir.graph.in_edges(m.name, data=True):
+                if d["ir"].kind == "route":
+                    feeder = src
+                    routes.append((m.name.split(".", 1)[1], d["ir"].lo, d["ir"].hi))
+        if feeder:
+            return e.name, e.target, feeder, routes
+    return None
+
+
+@torch.no_grad()
+def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: float = 20.0, step_at: float = 10.0,
+        seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0) -> Trace:
+    from snnspec.sim.config import EnvConfig
+    from snnspec.sim.env import QuadrupedEnv
+    from snnspec.train.walk_test import eval_config, trunk_velocity
+
+    index, before, after, _ = SCENARIOS[scenario]
+    cfg = eval_config(EnvConfig(), command).to_dict()
+    cfg["episode_length_s"] = seconds + 1.0
+    frames = policy.net.META["inputs"].get("history", {}).get("history")
+    if frames:
+        cfg["history_len"] = int(frames)
+    env = QuadrupedEnv(robots, EnvConfig.from_dict(cfg), seed=seed, auto_reset=False)
+    layer = plastic_layer(policy)
+    ids = np.arange(robots)
+    nominal = np.tile(np.array(NOMINAL), (robots, 1))
+    nominal[:, index] = before
+    changed = nominal.copy()
+    changed[:, index] = after
+    try:
+        obs, priv = env.reset()
+        env.set_parameters(ids, nominal)
+        priv = env.privileged
+        state = policy.init_state(robots)
+        steps = int(round(seconds / env.dt))
+        k_step = int(round(step_at / env.dt))
+        raster_from, raster_to = k_step - int(raster_s / env.dt), k_step + int(raster_s / env.dt)
+        vx, track, mods, dws, raster = [], [], [], [], []
+        dev = policy.device
+        hist = policy.reads_history
+        for k in range(steps):
+            if k == k_step:
+                env.set_parameters(ids, changed)
+                priv = env.privileged
+            h = env.history.to(dev) if hist else None
+            probes = (layer[1],) if layer else ()
+            action, state, seen = policy.probe(obs.to(dev), priv.to(dev), state, probes, h)
+            if layer is not None:
+                mods.append(policy.module(layer[2], policy._inputs(obs, priv, h)).mean(0).cpu().numpy())
+                dw = state.get(f"{layer[0]}__dW")
+                dws.append(float(dw.flatten(1).norm(dim=1).mean()) if dw is not None else 0.0)
+                if raster_from <= k < raster_to:
+                    raster.append(seen[layer[1]][0].cpu().numpy())
+            obs, priv, *_ = env.step(action.to("cpu"))
+            v = trunk_velocity(env.sim)
+            vx.append(float(v[:, 0].mean()))
+            err = (v[:, 0] - command[0]) ** 2 + (v[:, 1] - command[1]) ** 2
+            track.append(float(np.exp(-err / TRACKING_SIGMA).mean()))
+        falls = int(env.terminated_once.sum())
+    finally:
+        env.close()
+    return Trace(name, scenario, env.dt, step_at, np.array(vx), np.array(track), falls,
+                 np.array(mods) if mods else None, np.array(dws) if dws else None,
+                 np.array(raster) if raster else None, layer[1] if layer else "", layer[3] if layer else [])
+
+
+def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
+    """PNG figures: velocity over time per scenario (every contender), and per plastic contender its
+    modulators, dW norm and spike raster around the step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for scenario in dict.fromkeys(t.scenario for t in traces):
+        ts = [t for t in traces if t.scenario == scenario]
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for t in ts:
+            time_s = np.arange(len(t.vx)) * t.dt
+            kernel = np.ones(25) / 25  # 0.5-s moving average
+            ax.plot(time_s, np.convolve(t.vx, kernel, mode="same"), label=t.name)
+        ax.axvline(ts[0].step_at, color="k", ls="--", lw=1)
+        ax.axhline(0.5, color="grey", ls=":", lw=1)
+        ax.set(xlabel="time (s)", ylabel="forward velocity (m/s, 0.5-s mean)", xlim=(0, seconds),
+               title=f"{SCENARIOS[scenario][3]} at t = {ts[0].step_at:g} s")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out / f"velocity_{scenario}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+        for t in ts:
+            if t.modulators is None:
+                continue
+            fig, axes = plt.subplots(3, 1, figsize=(9, 8), gridspec_kw={"height_ratios": [2, 1, 2]})
+            time_s = np.arange(len(t.vx)) * t.dt
+            for (mname, a, b), color in zip(t.split or [("m", 0, t.modulators.shape[1])], ("C0", "C3", "C2")):
+                m = t.modulators[:, a:b]
+                axes[0].plot(time_s, m.mean(1), color=color, label=f"{mname} (mean over {b - a})")
+                axes[0].fill_between(time_s, m.min(1), m.max(1), color=color, alpha=0.15)
+            axes[0].set(ylabel="modulator", title=f"{t.name}: {SCENARIOS[scenario][3]}")
+            axes[0].legend(fontsize=8)
+            axes[1].plot(time_s, t.dw_norm, color="k")
+            axes[1].set(ylabel="||dW|| (mean over robots)")
+            for a in axes[:2]:
+                a.axvline(t.step_at, color="k", ls="--", lw=1)
+            if t.raster is not None:
+                r = t.raster
+                k0 = t.step_at - len(r) / 2 * t.dt
+                tt, nn = np.nonzero(r > 0.5)
+                axes[2].scatter(k0 + tt * t.dt, nn, s=2, c="k", marker="|")
+                axes[2].axvline(t.step_at, color="r", ls="--", lw=1)
+                axes[2].set(xlabel="time (s)", ylabel=f"{t.layer} neuron (robot 0)")
+            fig.tight_layout()
+            slug = "".join(c if c.isalnum() else "_" for c in t.name).strip("_").lower()
+            path = out / f"plastic_{slug}_{scenario}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
+def contenders(run_dir: Path | None, named: list[tuple[str, Path]]) -> list[tuple[str, Path]]:
+    """The (label, policy folder) pairs: the phases of a run directory present in it, then the named ones."""
+    found = []
+    if run_dir is not None:
+        for phase, label in RUN_PHASES.items():
+            if (run_dir / phase / "policy" / "weights.pt").is_file():
+                found.append((label, run_dir / phase / "policy"))
+    return found + named
