@@ -194,7 +194,7 @@ def train(
     device: Annotated[str, typer.Option("--device", metavar="DEVICE", help="where the networks and the update run: cpu or cuda (the environment stays on the CPU)")] = "cpu",
     threads: Annotated[Optional[int], typer.Option("--threads", min=1, metavar="N", help="threads for torch and MuJoCo (default: the env's nthread)")] = None,
     set_: Annotated[list[str], typer.Option("--set", metavar="KEY=VALUE", help="override a value of the experiment, e.g. --set phases.pretrain.lr=5e-4 (repeatable; YAML values)")] = [],
-    start_from: Annotated[Optional[Path], typer.Option("--start-from", metavar="POLICY", help="a policy folder the first phase run starts from, instead of the previous phase's result in the run directory (e.g. --phase sma --start-from policies/sma_nonplastic_cpu)")] = None,
+    start_from: Annotated[Optional[Path], typer.Option("--start-from", metavar="POLICY", help="a policy folder that stands in for the result of the phase before the first one run (e.g. --phase sma --phase plastic --start-from policies/sma_nonplastic_cpu)")] = None,
 ) -> None:
     """Train an experiment spec (kind: experiment): its phases in order, each from the previous one's policy.
 

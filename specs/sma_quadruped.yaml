@@ -124,12 +124,16 @@ profiles:
     phases.pretrain.iterations: 1500
     phases.pretrain.max_minutes: 30
     phases.pretrain.walk_test.stop_when_walks: true
+    # SMA's phases at 256 robots: about 5 s per A2C window (30 steps) here, 25 min per plastic phase
     phases.sma.num_envs: 256
-    phases.sma.iterations: 500
+    phases.sma.iterations: 300
+    phases.sma.walk_test.every: 50
     phases.estimator.num_envs: 256
-    phases.estimator.iterations: 200
+    phases.estimator.iterations: 150
+    phases.estimator.walk_test.every: 50
     phases.plastic.num_envs: 256
-    phases.plastic.iterations: 500
+    phases.plastic.iterations: 300
+    phases.plastic.walk_test.every: 50
   # every phase end to end in about two minutes (CI)
   smoke:
     env.episode_length_s: 2.0

@@ -23,12 +23,14 @@ the steps) and lets the update be one graph of the whole window; the re-run's me
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import torch
 from torch import Tensor
+from torch.utils.checkpoint import checkpoint
 
 from snnspec.train.phase_run import PhaseRun
 from snnspec.train.rollout import Rollout
@@ -44,20 +46,37 @@ class Unrolled:
     state: dict[str, Tensor]
 
 
-def unroll(policy: Any, data: Rollout, penalty: bool = True) -> Unrolled:
+def unroll(policy: Any, data: Rollout, penalty: bool = True, segment: int = 0) -> Unrolled:
     """Re-run ``data``'s window from its start state, resetting robot b's state after each ``dones[t, b]``
-    (under autograd if enabled: BPTT through the whole window); ``penalty``: compute the trace penalty."""
-    state = dict(data.start_state)
-    means, values, pens = [], [], []
-    for t in range(data.T):
-        mean, state = policy.act(data.obs[t], data.privileged[t], state)
-        means.append(mean)
-        values.append(policy.value(data.obs[t], data.privileged[t]))
-        if penalty:
-            pens.append(policy.net.trace_penalty(state))
-        if bool(data.dones[t].any()):
-            state = policy.reset_rows(state, data.dones[t])
-    return Unrolled(torch.stack(means), torch.stack(values), torch.stack(pens) if pens else torch.zeros(0), state)
+    (under autograd if enabled: BPTT through the whole window); ``penalty``: compute the trace penalty.
+    ``segment`` > 0 checkpoints the graph every ``segment`` control steps: only the state at segment
+    boundaries is kept for the backward pass, which re-runs each segment's forward (memory for time)."""
+    keys = list(data.start_state)
+
+    def run(t0: int, t1: int, *flat: Tensor) -> tuple[Tensor, ...]:
+        state = dict(zip(keys, flat))
+        means, values, pens = [], [], []
+        for t in range(t0, t1):
+            mean, state = policy.act(data.obs[t], data.privileged[t], state)
+            means.append(mean)
+            values.append(policy.value(data.obs[t], data.privileged[t]))
+            if penalty:
+                pens.append(policy.net.trace_penalty(state))
+            if bool(data.dones[t].any()):
+                state = policy.reset_rows(state, data.dones[t])
+        pen = torch.stack(pens) if pens else torch.zeros(0, device=data.obs.device)
+        return (torch.stack(means), torch.stack(values), pen, *(state[k] for k in keys))
+
+    step = segment if segment > 0 and torch.is_grad_enabled() else data.T
+    flat = tuple(data.start_state[k] for k in keys)
+    parts = []
+    for t0 in range(0, data.T, step):
+        t1 = min(data.T, t0 + step)
+        out = checkpoint(run, t0, t1, *flat, use_reentrant=False) if step < data.T else run(t0, t1, *flat)
+        parts.append(out[:3])
+        flat = out[3:]
+    return Unrolled(torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts]),
+                    torch.cat([p[2] for p in parts]), dict(zip(keys, flat)))
 
 
 class A2CPhaseRun(PhaseRun):
@@ -118,7 +137,7 @@ class A2CPhaseRun(PhaseRun):
         from snnspec.train.ppo import NonFiniteError
 
         cfg, policy = self.cfg, self.policy
-        u = unroll(policy, data, penalty=cfg.trace_penalty > 0)
+        u = unroll(policy, data, penalty=cfg.trace_penalty > 0, segment=self.segment())
         adv = data.advantages
         assert adv is not None and data.returns is not None
         if cfg.normalize_advantages:
@@ -145,6 +164,20 @@ class A2CPhaseRun(PhaseRun):
                 **{f"grad/{k}": v for k, v in grads.items()},
                 "replay_error": float((u.mean.detach() - data.mean).abs().max()),
                 "lr": float(self.optimizer.param_groups[0]["lr"]), "std": float(policy.std.detach().mean())}
+
+    def segment(self) -> int:
+        """Control steps per checkpointed segment of the update: ``checkpoint_steps``, or with ``auto`` none
+        while the window's saved activations stay under ``memory_budget_gb`` (measured for the SMA network:
+        about five per-synapse tensors per robot and control step, 170 MB at 1,024 robots), else the segment
+        length s = sqrt(0.6 T) that minimises T/s boundary states (~0.6 of a step's activations) plus one
+        segment's activations."""
+        c = self.cfg.checkpoint_steps
+        if c != "auto":
+            return int(c)
+        per_step = self.cfg.num_envs * self.policy.net.META.get("synapse_elements", 0) * 4 * 5
+        if per_step * self.cfg.bptt <= self.cfg.memory_budget_gb * 2**30:
+            return 0
+        return max(1, round(math.sqrt(0.6 * self.cfg.bptt)))
 
     def iterate(self) -> dict[str, Any]:
         a = time.perf_counter()

@@ -154,6 +154,10 @@ class A2CPhase(PhaseBase):
         None, description="learning rate of the actor weights taken from the previous phase (default: lr); "
         "the new ones (mu, the rule's parameters) and the critic learn at lr")
     normalize_advantages: bool = True
+    checkpoint_steps: Union[Literal["auto"], Annotated[int, Field(ge=0)]] = Field(
+        "auto", description="control steps per recomputed segment of the update's graph (0: keep it whole; "
+        "auto: segments when the window would exceed memory_budget_gb)")
+    memory_budget_gb: PosFloat = 2.0
     init_std: PosFloat = 1.0
     actor: ActorDrive = Field(default_factory=ActorDrive)
 

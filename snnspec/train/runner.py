@@ -129,8 +129,9 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
           progress: Callable[[str, int, int, dict[str, Any]], None] | None = None,
           echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the experiment's enabled phases (or those named in ``phases``, in the experiment's order) in
-    ``run_root``; returns each phase's summary. ``start_from`` (a policy folder) initialises the first phase
-    that runs here instead of the previous phase's result."""
+    ``run_root``; returns each phase's summary. ``start_from`` (a policy folder) stands in for the result of
+    the phase before the first one run (``--phase sma --start-from policies/sma_nonplastic_cpu``: the
+    pre-trained policy for ``sma`` and for ``plastic``, which starts from ``pretrain`` too)."""
     seed = exp.spec.seed if seed is None else seed
     enabled = [p for p in exp.phases if p.settings.enabled]
     if phases:
@@ -153,6 +154,11 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
     configure_threads(threads or max(p.env.nthread for p in plans))
     summaries: dict[str, Any] = {}
     order = [p.name for p in enabled]
+    stand_in: dict[str, Path] = {}
+    if start_from is not None and plans and plans[0].name in order and order.index(plans[0].name) > 0:
+        stand_in[order[order.index(plans[0].name) - 1]] = start_from
+    elif start_from is not None and plans:
+        stand_in[""] = start_from  # the first phase of the experiment: nothing before it
     for plan in plans:
         done = run.done(plan.name)
         if done is not None:
@@ -162,10 +168,10 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
         if plan.name not in order:
             raise TrainError(f"phase '{plan.name}' is disabled (enabled: false) in this experiment or profile")
         k = order.index(plan.name)
-        before = plan.settings.start_from or (order[k - 1] if k > 0 else None)
-        previous = run.phase(before) / "policy" if before else None
-        if start_from is not None:
-            previous, start_from = start_from, None
+        before = plan.settings.start_from or (order[k - 1] if k > 0 else "")
+        previous = stand_in.get(before) or (run.phase(before) / "policy" if before else None)
+        if before in stand_in:
+            pass
         elif (run.phase(plan.name) / "checkpoint.pt").is_file():
             previous = None  # a resumed phase: its checkpoint holds the weights
         elif previous is not None and not (previous / "weights.pt").is_file():
