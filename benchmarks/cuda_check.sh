@@ -45,11 +45,13 @@ python3 benchmarks/torch_backend.py --device cuda --batch 2048 --skip-peers --bi
 python3 benchmarks/torch_step.py --device cuda 2>&1 | tee "$OUT/torch_step.log" || rc=1
 # the trainer with its networks on the GPU (issue 13): the smoke profile's PPO phase, environment on the CPU
 if python3 -c "import mujoco, tensorboard" 2>/dev/null; then
-    python3 -m snnspec.cli train specs/sma_quadruped.yaml --profile smoke --phase pretrain --device cuda \
+    python3 -m snnspec.cli train specs/sma_quadruped.yaml --profile smoke --device cuda \
         --run-dir "$OUT/train_smoke" 2>&1 | tee "$OUT/train_smoke.log" || rc=1
+    # SMA phase 1's window on the GPU (issue 14): samples/s and peak GPU memory at 256 and 2,048 robots
+    python3 benchmarks/sma_phase.py --device cuda --robots 256 2048 --windows 2 2>&1 | tee "$OUT/sma_phase.log" || rc=1
 else
     echo "train smoke on cuda skipped: the GPU image lacks mujoco or tensorboard" | tee "$OUT/train_smoke.log"
 fi
-grep -h '^{' "$OUT"/torch_backend*.log "$OUT"/torch_step.log > "$OUT/results.jsonl" 2>/dev/null
+grep -h '^{' "$OUT"/torch_backend*.log "$OUT"/torch_step.log "$OUT"/sma_phase.log > "$OUT/results.jsonl" 2>/dev/null
 echo "cuda_check: rc $rc; logs and results.jsonl in $OUT"
 exit $rc
