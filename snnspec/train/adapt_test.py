@@ -60,9 +60,17 @@ class Trace:
             out[f"tracking_{k}"] = round(float(self.tracking[s].mean()), 4)
         out["recovered"] = round(out["vx_last_5s"] - out["vx_after_2s"], 4)
         out["retained"] = round(out["vx_last_5s"] / out["vx_before"], 4) if out["vx_before"] else None
-        if self.dw_norm is not None:
+        if self.dw_norm is not None:  # why a plastic policy does or does not adapt
+            k = int(round(self.step_at / self.dt))
+            second = int(round(1 / self.dt))
             out["dW_norm_before"] = float(self.dw_norm[w["before"]].mean())
             out["dW_norm_last_5s"] = float(self.dw_norm[w["last_5s"]].mean())
+            out["dW_rate_1s_before"] = float(self.dw_norm[k - 1] - self.dw_norm[k - 1 - second])
+            out["dW_rate_1s_after"] = float(self.dw_norm[min(k + second, len(self.dw_norm) - 1)] - self.dw_norm[k - 1])
+        if self.modulators is not None:
+            before, after = self.modulators[w["before"]].mean(0), self.modulators[w["last_5s"]].mean(0)
+            out["modulator_mean_abs"] = float(np.abs(before).mean())
+            out["modulator_shift"] = float(np.abs(after - before).mean())  # did the modulators see the change?
         return out
 
 
