@@ -23,14 +23,15 @@ def test_a_committed_policy_walks_forward(folder: Path) -> None:
     trunk-frame vx after 3 s >= 0.3 m/s and nobody falls."""
     pol = policy_io.load(folder)
     assert pol.spiking, "a policy folder here holds a spiking policy"
-    cfg = EnvConfig.from_dict({"commands": CommandConfig.fixed(0.5).__dict__})
+    frames = pol.net.META["inputs"].get("history", {}).get("history")  # an estimator-driven policy's window
+    cfg = EnvConfig.from_dict({"commands": CommandConfig.fixed(0.5).__dict__, **({"history_len": frames} if frames else {})})
     env = QuadrupedEnv(16, cfg, seed=777, auto_reset=False)
     obs, priv = env.reset()
     state = pol.init_state(16)
     vel = []
     with torch.no_grad():
         for t in range(400):
-            action, state = pol.act(obs, priv, state)
+            action, state = pol.act(obs, priv, state, env.history if frames else None)
             obs, priv, *_ = env.step(action)
             if t >= 150:
                 vel.append(trunk_velocity(env.sim))
