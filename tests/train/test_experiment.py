@@ -42,7 +42,7 @@ def test_the_shipped_experiment_and_its_profiles_resolve() -> None:
     assert is_experiment(SPEC) and not is_experiment(ROOT / "specs" / "sma.yaml")
     for profile, envs in (("paper", 10_000), ("cpu", 1024), ("smoke", 16)):
         exp = load_experiment(SPEC, profile=profile)
-        assert [p.name for p in exp.phases] == ["distill", "pretrain", "sma", "estimator"]
+        assert [p.name for p in exp.phases] == ["distill", "pretrain", "sma", "estimator", "plastic"]
         assert exp.phase("pretrain").settings.num_envs == envs
         assert exp.phase("sma").env.randomization.kp.enabled and not exp.phase("pretrain").env.randomization.kp.enabled
     assert load_experiment(SPEC).profile == "cpu"  # default_profile

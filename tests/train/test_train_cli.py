@@ -131,8 +131,10 @@ def test_bad_set_values_are_located(tmp_path: Path) -> None:
     assert "--set phases.pretrain.lrr=1: phases.pretrain.lrr: unknown field 'lrr' (did you mean 'lr'?)" in r.stderr
     r = train("--profile", "smok", "--run-dir", str(tmp_path / "x"))
     assert r.returncode == 2 and "did you mean 'smoke'" in r.stderr
-    r = train("--profile", "smoke", "--run-dir", str(tmp_path / "x"))
-    assert r.returncode == 2 and "cannot run that algorithm yet" in r.stderr
+    r = train("--profile", "smoke", "--phase", "sma", "--start-from", str(tmp_path / "nothing"), "--run-dir", str(tmp_path / "x"))
+    assert r.returncode == 2 and "not a policy folder" in r.stderr
+    r = train("--profile", "smoke", "--set", "phases.plastic.start_from=pretrian", "--run-dir", str(tmp_path / "x"))
+    assert r.returncode == 2 and "phases.plastic.start_from: no phase 'pretrian' to start from (did you mean 'pretrain'?)" in r.stderr
     assert not (tmp_path / "x").exists()
 
 
