@@ -55,7 +55,7 @@ def one(robots: int, segment: str, device: str, threads: int, windows: int) -> d
     med = lambda xs: sorted(xs)[len(xs) // 2]  # noqa: E731
     collect, env, update = med([r[0] for r in rows]), med([r[1] for r in rows]), med([r[2] for r in rows])
     n = robots * plan.settings.bptt
-    out = {"robots": robots, "segment": run.segment(), "device": device, "threads": threads, "windows": windows,
+    out = {"robots": robots, "segment": run.segment(min(robots, run.cfg.update_chunk or robots)), "update_chunk": run.cfg.update_chunk, "device": device, "threads": threads, "windows": windows,
            "collect_s": round(collect, 2), "of_which_env_s": round(env, 2), "update_s": round(update, 2),
            "samples_per_s": round(n / (collect + update)), "collect_samples_per_s": round(n / collect),
            "update_samples_per_s": round(n / update),

@@ -134,24 +134,39 @@ class A2CPhaseRun(PhaseRun):
         return data, stats
 
     def update(self, data: Rollout) -> dict[str, Any]:
+        """One optimiser step on the window. The robots are re-run in chunks of ``update_chunk``, each
+        backpropagated at once with its share of the loss, so the gradient is the whole window's (up to the order
+        of the sums) while the graph held in memory is one chunk's."""
         from snnspec.train.ppo import NonFiniteError
 
         cfg, policy = self.cfg, self.policy
-        u = unroll(policy, data, penalty=cfg.trace_penalty > 0, segment=self.segment())
         adv = data.advantages
         assert adv is not None and data.returns is not None
         if cfg.normalize_advantages:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-        log_prob = policy.distribution(u.mean).log_prob(data.actions).sum(-1)
-        policy_loss = -(adv * log_prob).mean()
-        value_loss = (u.value - data.returns).pow(2).mean()
-        entropy = policy.distribution(u.mean[:1, :1]).entropy().sum()
-        penalty = u.penalty.mean() if len(u.penalty) else torch.zeros(())
-        loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy * entropy + cfg.trace_penalty * penalty
-        if not bool(torch.isfinite(loss)):
-            raise NonFiniteError("the A2C loss")
+        data.advantages = adv
+        B = data.B
+        chunk = cfg.update_chunk or B
         self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        sums = {"policy": 0.0, "value": 0.0, "penalty": 0.0}
+        replay = 0.0
+        for c0 in range(0, B, chunk):
+            part = data.robots(torch.arange(c0, min(B, c0 + chunk), device=data.obs.device)) if chunk < B else data
+            share = part.B / B
+            u = unroll(policy, part, penalty=cfg.trace_penalty > 0, segment=self.segment(part.B))
+            log_prob = policy.distribution(u.mean).log_prob(part.actions).sum(-1)
+            policy_loss = -(part.advantages * log_prob).mean()
+            value_loss = (u.value - part.returns).pow(2).mean()
+            penalty = u.penalty.mean() if len(u.penalty) else torch.zeros((), device=u.value.device)
+            loss = share * (policy_loss + cfg.value_coef * value_loss + cfg.trace_penalty * penalty)
+            if not bool(torch.isfinite(loss)):
+                raise NonFiniteError("the A2C loss")
+            loss.backward()
+            for k, v in (("policy", policy_loss), ("value", value_loss), ("penalty", penalty)):
+                sums[k] += share * float(v.detach())
+            replay = max(replay, float((u.mean.detach() - part.mean).abs().max()))
+        entropy = policy.distribution(torch.zeros(1, policy.log_std.shape[0], device=policy.device, dtype=policy.dtype)).entropy().sum()
+        (-cfg.entropy * entropy).backward()  # the Gaussian's entropy depends on the log std alone
         grads = {g["name"]: _grad_norm(g["params"]) for g in self.optimizer.param_groups}
         norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
         if not bool(torch.isfinite(norm)):
@@ -159,22 +174,21 @@ class A2CPhaseRun(PhaseRun):
         self.optimizer.step()
         for g in self.optimizer.param_groups:
             g["lr"] *= cfg.lr_decay
-        return {"loss/policy": float(policy_loss.detach()), "loss/value": float(value_loss.detach()),
-                "entropy": float(entropy.detach()), "loss/trace_penalty": float(penalty.detach()), "grad_norm": float(norm),
-                **{f"grad/{k}": v for k, v in grads.items()},
-                "replay_error": float((u.mean.detach() - data.mean).abs().max()),
+        return {"loss/policy": sums["policy"], "loss/value": sums["value"], "entropy": float(entropy.detach()),
+                "loss/trace_penalty": sums["penalty"], "grad_norm": float(norm),
+                **{f"grad/{k}": v for k, v in grads.items()}, "replay_error": replay,
                 "lr": float(self.optimizer.param_groups[0]["lr"]), "std": float(policy.std.detach().mean())}
 
-    def segment(self) -> int:
-        """Control steps per checkpointed segment of the update: ``checkpoint_steps``, or with ``auto`` none
-        while the window's saved activations stay under ``memory_budget_gb`` (measured for the SMA network:
-        about five per-synapse tensors per robot and control step, 170 MB at 1,024 robots), else the segment
-        length s = sqrt(0.6 T) that minimises T/s boundary states (~0.6 of a step's activations) plus one
-        segment's activations."""
+    def segment(self, robots: int) -> int:
+        """Control steps per checkpointed segment of the update of ``robots`` robots: ``checkpoint_steps``, or
+        with ``auto`` none while the chunk's saved activations stay under ``memory_budget_gb`` (measured for the
+        SMA network: about five per-synapse tensors per robot and control step, 170 MB at 1,024 robots), else
+        the segment length s = sqrt(0.6 T) that minimises T/s boundary states (~0.6 of a step's activations)
+        plus one segment's activations."""
         c = self.cfg.checkpoint_steps
         if c != "auto":
             return int(c)
-        per_step = self.cfg.num_envs * self.policy.net.META.get("synapse_elements", 0) * 4 * 5
+        per_step = robots * self.policy.net.META.get("synapse_elements", 0) * 4 * 5
         if per_step * self.cfg.bptt <= self.cfg.memory_budget_gb * 2**30:
             return 0
         return max(1, round(math.sqrt(0.6 * self.cfg.bptt)))

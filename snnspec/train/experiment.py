@@ -157,7 +157,10 @@ class A2CPhase(PhaseBase):
     checkpoint_steps: Union[Literal["auto"], Annotated[int, Field(ge=0)]] = Field(
         "auto", description="control steps per recomputed segment of the update's graph (0: keep it whole; "
         "auto: segments when the window would exceed memory_budget_gb)")
-    memory_budget_gb: PosFloat = 2.0
+    memory_budget_gb: PosFloat = 3.0
+    update_chunk: Annotated[int, Field(ge=0)] = Field(
+        512, description="robots re-run and backpropagated at once in the update; the gradients of the chunks add "
+        "up to the window's (0: all robots at once)")
     init_std: PosFloat = 1.0
     actor: ActorDrive = Field(default_factory=ActorDrive)
 

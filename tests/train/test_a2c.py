@@ -55,9 +55,10 @@ def reference(pol: ActorCritic, data: Rollout, start: dict[str, torch.Tensor]) -
 def started(pol: ActorCritic, B: int) -> dict[str, torch.Tensor]:
     """A start state with plastic history (not the fresh one)."""
     state = pol.init_state(B)
+    g = torch.Generator().manual_seed(11)
     with torch.no_grad():
         for _ in range(5):
-            _, state = pol.act(torch.rand(B, 5, dtype=torch.float64) * 3, torch.rand(B, 2, dtype=torch.float64), state)
+            _, state = pol.act(torch.rand(B, 5, generator=g).double() * 3, torch.rand(B, 2, generator=g).double(), state)
     return state
 
 
@@ -124,3 +125,38 @@ def test_mu_gradient_goes_through_the_plasticity_and_matches_finite_differences(
     pol.zero_grad()
     loss().backward()
     assert w.grad is None or float(w.grad.abs().max()) == 0.0
+
+
+def test_the_update_in_robot_chunks_has_the_whole_windows_gradient() -> None:
+    """``update_chunk``: re-running and backpropagating the robots in chunks adds up to the one-pass gradient."""
+    from types import SimpleNamespace
+
+    from snnspec.train.a2c_phase import A2CPhaseRun
+
+    T, B = 5, 5
+    data = window(T, B, seed=5)
+    data.dones[2, 1] = True
+    g = torch.Generator().manual_seed(2)
+    data.actions = torch.randn(T, B, 2, generator=g, dtype=torch.float64)
+    grads = []
+    for chunk in (0, 2):
+        run = A2CPhaseRun.__new__(A2CPhaseRun)
+        run.policy = policy(seed=9)
+        run.cfg = SimpleNamespace(normalize_advantages=True, update_chunk=chunk, trace_penalty=0.1, value_coef=1.0,
+                                  entropy=0.005, max_grad_norm=1e9, lr_decay=1.0, checkpoint_steps=0, bptt=T,
+                                  memory_budget_gb=1.0)
+        run.optimizer = torch.optim.SGD(run.policy.parameters(), lr=0.0)
+        run.optimizer.param_groups[0]["name"] = "all"
+        part = window(T, B, seed=5)
+        part.dones, part.actions = data.dones, data.actions
+        part.start_state = started(run.policy, B)
+        with torch.no_grad():
+            part.mean = unroll(run.policy, part, penalty=False).mean
+        part.advantages = torch.randn(T, B, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+        part.returns = torch.randn(T, B, generator=torch.Generator().manual_seed(4), dtype=torch.float64)
+        out = run.update(part)
+        assert out["replay_error"] == 0.0
+        grads.append({n: p.grad.clone() for n, p in run.policy.named_parameters() if p.grad is not None})
+    assert grads[0].keys() == grads[1].keys() and "net.mods.mu.net.0.weight" in grads[0]
+    for n in grads[0]:
+        assert torch.allclose(grads[0][n], grads[1][n], rtol=1e-10, atol=1e-13), n
