@@ -159,7 +159,7 @@ class A2CPhase(PhaseBase):
         "auto: segments when the window would exceed memory_budget_gb)")
     memory_budget_gb: PosFloat = 3.0
     update_chunk: Annotated[int, Field(ge=0)] = Field(
-        512, description="robots re-run and backpropagated at once in the update; the gradients of the chunks add "
+        256, description="robots re-run and backpropagated at once in the update; the gradients of the chunks add "
         "up to the window's (0: all robots at once)")
     init_std: PosFloat = 1.0
     actor: ActorDrive = Field(default_factory=ActorDrive)
