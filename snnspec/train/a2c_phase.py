@@ -4,7 +4,7 @@ One iteration is one window of ``bptt`` control steps of every robot, then one o
 
 * **collect** (no graph): the actor steps closed-loop, carrying its whole state -- membranes (fresh every
   control step under ``reset: per_input``), synaptic traces, eligibility traces, the per-robot plastic
-  deviation dW and the step counter t of the stabilisation schedule -- from window to window; a robot's state
+  deviation dW and the step counter t of the rule's schedules -- from window to window; a robot's state
   is reset the step after its episode ends. Actions a ~ N(mean, std^2) from the phase's generator.
 * **update**: the window is re-run from its saved start state with the stored observations and the same
   resets (``unroll``), this time under autograd, so the loss reaches mu and the rule's parameters through

@@ -165,9 +165,9 @@ def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
         ts = [t for t in traces if t.scenario == scenario]
         fig, ax = plt.subplots(figsize=(9, 4))
         for t in ts:
-            time_s = np.arange(len(t.vx)) * t.dt
-            kernel = np.ones(25) / 25  # 0.5-s moving average
-            ax.plot(time_s, np.convolve(t.vx, kernel, mode="same"), label=t.name)
+            w = min(25, len(t.vx))  # a 0.5-s moving average, centred, over full windows only
+            smooth = np.convolve(t.vx, np.ones(w) / w, mode="valid")
+            ax.plot((np.arange(len(smooth)) + (w - 1) / 2) * t.dt, smooth, label=t.name)
         ax.axvline(ts[0].step_at, color="k", ls="--", lw=1)
         ax.axhline(0.5, color="grey", ls=":", lw=1)
         ax.set(xlabel="time (s)", ylabel="forward velocity (m/s, 0.5-s mean)", xlim=(0, seconds),
