@@ -193,16 +193,6 @@ class A2CPhaseRun(PhaseRun):
             return 0
         return max(1, round(math.sqrt(0.6 * self.cfg.bptt)))
 
-    def iterate(self) -> dict[str, Any]:
-        a = time.perf_counter()
-        data, stats = self.collect()
-        b = time.perf_counter()
-        upd = self.update(data)
-        c = time.perf_counter()
-        n = self.cfg.num_envs * self.cfg.bptt
-        return {**stats, **upd, "time/collect_s": b - a, "time/update_s": c - b,
-                "env_steps_per_s": n / max(b - a, 1e-9), "samples_per_s": n / max(c - a, 1e-9)}
-
     def columns(self) -> list[str]:
         return (self.common_columns()
                 + ["loss/policy", "loss/value", "entropy", "loss/trace_penalty", "grad_norm", "grad/actor",

@@ -172,12 +172,8 @@ class ActorCritic(nn.Module):
         if self.drive.plain:
             out, state = self.net.step(x, state, outputs=("action", *probes))
             return out["action"], state, {k: out[k] for k in probes}
-        K = self.drive.steps_per_input
-        out, state = self.net.run({k: v.unsqueeze(0).expand(K, *v.shape) for k, v in x.items()},
-                                  {**state, **self.fresh_neurons(obs.shape[0])} if self.drive.reset == "per_input" else state,
-                                  outputs=("action", *probes))
-        action = out["action"].mean(0) if self.drive.readout == "mean" else out["action"][-1]
-        return action, state, {k: out[k][-1] for k in probes}
+        out, state = self._driven(x, state, ("action", *probes))
+        return out["action"], state, {k: out[k][-1] for k in probes}
 
     def window(self, obs: Tensor, privileged: Tensor, start: dict[str, Tensor], dones: Tensor) -> tuple[Tensor, Tensor]:
         """Re-run a ``[T, B]`` window: (mean [T, B, A], value [T, B]). Robot b's first piece starts from

@@ -110,17 +110,7 @@ class DistillPhaseRun(PhaseRun):
             sums["loss/imitation"] += float(imitation.detach())
             sums["loss/value"] += float(value_loss.detach())
             n += 1
-        return {k: v / max(n, 1) for k, v in sums.items()}
-
-    def iterate(self) -> dict[str, Any]:
-        a = time.perf_counter()
-        data, stats = self.collect()
-        b = time.perf_counter()
-        losses = self.update(data)
-        c = time.perf_counter()
-        return {**stats, **losses, "lr": float(self.optimizer.param_groups[0]["lr"]),
-                "time/collect_s": b - a, "time/update_s": c - b,
-                "env_steps_per_s": self.cfg.num_envs * self.cfg.steps_per_env / max(b - a, 1e-9)}
+        return {**{k: v / max(n, 1) for k, v in sums.items()}, "lr": float(self.optimizer.param_groups[0]["lr"])}
 
     def columns(self) -> list[str]:
         return (self.common_columns() + ["beta", "rollout_mse", "loss/imitation", "loss/value", "lr"]

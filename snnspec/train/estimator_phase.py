@@ -105,16 +105,6 @@ class EstimatorPhaseRun(PhaseRun):
         return {"loss/mse_first": losses[0], "loss/mse": losses[-1], "loss/target_variance": baseline,
                 "loss/mse_relative": losses[0] / max(baseline, 1e-12), "lr": float(self.optimizer.param_groups[0]["lr"])}
 
-    def iterate(self) -> dict[str, Any]:
-        a = time.perf_counter()
-        data, stats = self.collect()
-        b = time.perf_counter()
-        upd = self.update(data)
-        c = time.perf_counter()
-        n = self.cfg.num_envs * self.cfg.steps_per_env
-        return {**stats, **upd, "time/collect_s": b - a, "time/update_s": c - b,
-                "env_steps_per_s": n / max(b - a, 1e-9)}
-
     def columns(self) -> list[str]:
         return (self.common_columns()
                 + ["loss/mse_first", "loss/mse", "loss/target_variance", "loss/mse_relative", "lr"]

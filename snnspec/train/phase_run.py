@@ -73,9 +73,25 @@ class PhaseRun:
         return [{"params": actor, "lr": self.cfg.actor_lr or self.cfg.lr, "name": "actor"},
                 {"params": critic, "lr": self.cfg.lr, "name": "critic"}]
 
-    def iterate(self) -> dict[str, Any]:
-        """One iteration (collect + update); returns its metrics row (without the walk test and wall time)."""
+    def collect(self) -> tuple[Any, dict[str, Any]]:
+        """Run the robots for one window; returns (the window, its metrics)."""
         raise NotImplementedError
+
+    def update(self, data: Any) -> dict[str, Any]:
+        """Learn from a window; returns the update's metrics."""
+        raise NotImplementedError
+
+    def iterate(self) -> dict[str, Any]:
+        """One iteration, ``collect`` then ``update``, timed; returns its metrics row (without the walk test
+        and wall time)."""
+        a = time.perf_counter()
+        data, stats = self.collect()
+        b = time.perf_counter()
+        upd = self.update(data)
+        c = time.perf_counter()
+        n = self.cfg.num_envs * self.cfg.steps_per_env
+        return {**stats, **upd, "time/collect_s": b - a, "time/update_s": c - b,
+                "env_steps_per_s": n / max(b - a, 1e-9), "samples_per_s": n / max(c - a, 1e-9)}
 
     def columns(self) -> list[str]:
         raise NotImplementedError

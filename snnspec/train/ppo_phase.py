@@ -55,23 +55,17 @@ class PPOPhaseRun(PhaseRun):
                  "time/env_s": env_s}
         return data, stats
 
-    def iterate(self) -> dict[str, Any]:
+    def update(self, data: Rollout) -> dict[str, Any]:
         from snnspec.train import ppo
 
         cfg = self.cfg
-        a = time.perf_counter()
-        data, stats = self.collect()
-        b = time.perf_counter()
         upd = ppo.update(self.policy, self.optimizer, data, cfg, self.generator)
-        c = time.perf_counter()
         if cfg.lr_schedule == "decay":
             for g in self.optimizer.param_groups:
                 g["lr"] = max(cfg.lr_min, g["lr"] * cfg.lr_decay)
-        return {**stats, "loss/policy": upd.policy_loss, "loss/value": upd.value_loss, "entropy": upd.entropy,
+        return {"loss/policy": upd.policy_loss, "loss/value": upd.value_loss, "entropy": upd.entropy,
                 "approx_kl": upd.approx_kl, "clip_fraction": upd.clip_fraction, "lr": upd.lr,
-                "lr_critic": float(self.optimizer.param_groups[1]["lr"]), "std": upd.std,
-                "time/collect_s": b - a, "time/update_s": c - b,
-                "env_steps_per_s": cfg.num_envs * cfg.steps_per_env / max(b - a, 1e-9)}
+                "lr_critic": float(self.optimizer.param_groups[1]["lr"]), "std": upd.std}
 
     def columns(self) -> list[str]:
         return (self.common_columns()

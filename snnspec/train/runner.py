@@ -170,11 +170,9 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
         k = order.index(plan.name)
         before = plan.settings.start_from or (order[k - 1] if k > 0 else "")
         previous = stand_in.get(before) or (run.phase(before) / "policy" if before else None)
-        if before in stand_in:
-            pass
-        elif (run.phase(plan.name) / "checkpoint.pt").is_file():
+        if before not in stand_in and (run.phase(plan.name) / "checkpoint.pt").is_file():
             previous = None  # a resumed phase: its checkpoint holds the weights
-        elif previous is not None and not (previous / "weights.pt").is_file():
+        elif before not in stand_in and previous is not None and not (previous / "weights.pt").is_file():
             raise TrainError(f"phase '{plan.name}' starts from phase '{before}''s policy, which {run.root} does not hold yet; run that phase first")
         runner = phase_class(plan.algorithm)(plan, run.phase(plan.name), seed=seed + k, device=device,
                                              start_from=previous, progress=progress, echo=echo)
