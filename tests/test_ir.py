@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import networkx as nx
@@ -112,8 +113,10 @@ def test_dot_and_files(sma, tmp_path: Path) -> None:
     dot = to_dot(sma)
     assert dot.startswith('digraph "sma"') and '"h2" -> "h3"' in dot and "penwidth=2.5" in dot
     written, summary, _ = write_outputs(sma, tmp_path / "out")
-    assert {p.name for p in written} == {"ir.json", "graph.dot", "summary.txt", "graph.png"}
-    assert (tmp_path / "out" / "graph.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    drawn = shutil.which("dot") is not None  # without Graphviz the picture is left out (test_png_without_graphviz)
+    assert {p.name for p in written} == {"ir.json", "graph.dot", "summary.txt"} | ({"graph.png"} if drawn else set())
+    if drawn:
+        assert (tmp_path / "out" / "graph.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "plastic synapses         8,192" in summary
 
 

@@ -27,6 +27,7 @@ from snnspec.expr.evaluate import evaluate
 from snnspec.expr.nodes import Binary, Call, Compare, Logic, Node, Num, Sym, Unary
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
+from snnspec.spec import scopes
 from snnspec.spec.quant import CLASSES, resolve_profile
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -34,8 +35,7 @@ RESERVED = {"np", "rt", "math", "self", "P", "X", "st", "ST", "T", "k", "t", "tc
             "TAB", "mode"}
 MAX_MAG = 62  # an int64 intermediate keeps |x| < 2**62
 QAT_MAG = 53  # the QAT target computes in float64, exact for integers below 2**53
-RULE_SCOPE_SHAPE = {"projection": lambda e: [1, 1], "pre": lambda e: [e.pre, 1], "post": lambda e: [1, e.post],
-                    "synapse": lambda e: [e.pre, e.post]}
+RULE_SCOPE_SHAPE = {k: (lambda e, k=k: scopes.shape(k, e.pre, e.post)) for k in scopes.RULE_SCOPES}
 
 
 def mangle(name: str) -> str:
@@ -637,7 +637,7 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
             lines.append(f"{a.target if '__' in a.target else mangle(a.target)} = {pr(a.expr)}")
     else:
         # scopes: (batch, pre, post)
-        sc = {"projection": (False, False), "pre": (True, False), "post": (False, True), "synapse": (True, True)}
+        sc = {k: scopes.axes(k) for k in scopes.RULE_SCOPES}
         env: dict[str, Val] = {prog.start[v]: Val(prog.start[v], fmts[v].frac, fmts[v].mag, (True, *sc[vd.scope]))
                                for v, vd in rule.state.items()}
         assert wfmt is not None and spre is not None and spost is not None

@@ -22,13 +22,13 @@ from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program,
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
 from snnspec.ir.passes import task_graph
+from snnspec.spec import scopes
 from snnspec.spec.check import NeuronDef, ParamDef
 
 TEMPLATES = Path(__file__).parent / "templates"
 RESERVED = {"torch", "rt", "math", "self", "P", "X", "st", "T", "k", "c", "win", "need", "ctx", "tw", "kind", "slope",
             "strict", "I", "t", "s", "arg", "s_det", "outs", "sg"}
-RULE_SCOPE_SHAPE = {"projection": lambda e: [1, 1], "pre": lambda e: [e.pre, 1], "post": lambda e: [1, e.post],
-                    "synapse": lambda e: [e.pre, e.post]}
+RULE_SCOPE_SHAPE = {k: (lambda e, k=k: scopes.shape(k, e.pre, e.post)) for k in scopes.RULE_SCOPES}
 
 
 def mangle(name: str) -> str:

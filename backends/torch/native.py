@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from snnspec.codegen import Printer
+from snnspec.spec import scopes
 
 KINDS = {"fast_sigmoid": 0, "superspike": 0, "atan": 1, "sigmoid": 2, "smooth": 3, "triangle": 4, "straight_through": 5}
 
@@ -353,8 +354,8 @@ def _build(source: str) -> Any:
 
 
 # ----------------------------------------------------------------------------------------------- rules
-SCOPE_INDEX = {"projection": "b", "pre": "bi", "post": "bj", "synapse": "bij"}  # batch-carrying values
-PARAM_INDEX = {"projection": "", "pre": "i", "post": "j", "synapse": "ij"}  # parameters: no batch index
+SCOPE_INDEX = {k: scopes.index_letters(k) for k in scopes.RULE_SCOPES}  # batch-carrying values: b, bi, bj, bij
+PARAM_INDEX = {k: scopes.index_letters(k, batch=False) for k in scopes.RULE_SCOPES}  # parameters: no batch index
 
 
 def _level(scope: frozenset[str]) -> str:

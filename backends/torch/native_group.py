@@ -32,9 +32,9 @@ from typing import Any
 
 from snnspec.backends.torch import native
 from snnspec.backends.torch.native import KINDS, CPrinter, Native, _names
+from snnspec.spec import scopes
 
-RULE_ROW = {"pre": "i", "post": "j", "synapse": "i * Q + j", "projection": "0"}
-SCOPE_OF = {"bi": "pre", "bj": "post", "bij": "synapse", "b": "projection"}
+RULE_ROW = {k: scopes.flat_index(k) for k in scopes.RULE_SCOPES}  # i, j, i * Q + j, 0
 
 
 @dataclass
@@ -89,15 +89,15 @@ class GroupDense:
 
 
 def _size(scope: str, P: int, Q: int) -> int:
-    return {"pre": P, "post": Q, "synapse": P * Q, "projection": 1}[scope]
+    return scopes.size(scope, P, Q)
 
 
 def _param_size(sc: str, P: int, Q: int) -> int:
-    return (P if "i" in sc else 1) * (Q if "j" in sc else 1)
+    return scopes.size(scopes.of_axes("i" in sc, "j" in sc), P, Q)
 
 
 def _param_index(sc: str) -> str:
-    return {"": "0", "i": "i", "j": "j", "ij": "i * Q + j"}[sc]
+    return scopes.flat_index(scopes.of_axes("i" in sc, "j" in sc))
 
 
 def frame_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDense] | None = None) -> int:

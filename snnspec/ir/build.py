@@ -17,6 +17,7 @@ import networkx as nx
 
 from snnspec.errors import Collector, Path, SpecError, did_you_mean, suggest
 from snnspec.ir.nodes import FeedEdge, InputNode, ModulatorNode, ModuleNode, PopulationNode, ProjectionEdge, RouteEdge
+from snnspec.spec import scopes
 from snnspec.spec.check import Checked, InitDef, ParamDef, check_spec, constant, init_def
 from snnspec.spec.loader import Located, Spec, library_hint, load_spec
 from snnspec.spec.models import ConstantModule, ConvHistoryModule, Init, MlpModule, Network
@@ -338,7 +339,7 @@ def _routes(ctx: _Ctx, g: nx.MultiDiGraph) -> None:
             hint = did_you_mean(mname, mods) or (f"; it has {', '.join(mods)}" if mods else "; it has none")
             raise ctx.error(path + ("to",), f"rule '{proj.rule.name}' has no modulator '{mname}'{hint}")
         index = proj.rule.modulators[mname]
-        need = {"pre": proj.pre, "post": proj.post, "projection": 1, "synapse": proj.pre * proj.post}[index]
+        need = scopes.size(index, proj.pre, proj.post)
         if hi - lo != need:
             raise ctx.error(path, f"shape mismatch: '{pname}.{mname}' is indexed by {index} and needs {need} values, but {route.source.strip()} gives {hi - lo}")
         mod_node = f"{pname}.{mname}"

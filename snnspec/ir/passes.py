@@ -15,6 +15,7 @@ import networkx as nx
 from snnspec.expr.nodes import count_ops
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import ModuleNode, PopulationNode, ProjectionEdge
+from snnspec.spec import scopes
 
 BYTES = 4  # float32
 MAX_STATE_BYTES_PER_SAMPLE = 1 << 30
@@ -26,7 +27,7 @@ def _gib(n: int) -> str:
 
 
 def _scope_size(scope: str, e: ProjectionEdge) -> int:
-    return {"projection": 1, "pre": e.pre, "post": e.post, "synapse": e.pre * e.post}[scope]
+    return scopes.size(scope, e.pre, e.post)
 
 
 def module_macs(m: ModuleNode) -> int:

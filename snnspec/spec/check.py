@@ -19,18 +19,12 @@ from snnspec.expr.evaluate import evaluate
 from snnspec.expr.integrate import integrate
 from snnspec.expr.nodes import Binary, Compare, Equation, Node, Num, Sym
 from snnspec.expr.parse import ExprError, parse_equation, parse_expr
+from snnspec.spec import scopes
 from snnspec.spec.loader import Located, Spec, library_hint
 from snnspec.spec.models import Init, NeuronModel, Rule
 
 # ------------------------------------------------------------------------------ resolved definitions
-SCOPE_WORDS = {
-    "projection": "one value per projection",
-    "shared": "one value per population",
-    "pre": "per presynaptic neuron",
-    "post": "per postsynaptic neuron",
-    "synapse": "per synapse",
-    "neuron": "per neuron",
-}
+SCOPE_WORDS = scopes.WORDS
 RULE_BUILTINS = {"s_pre": "pre", "s_post": "post", "W": "synapse", "t": "projection"}
 
 
@@ -356,17 +350,7 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str], const
 
 
 # ------------------------------------------------------------------------------------------- rules
-def join(a: str, b: str) -> str:
-    """Least upper bound of two rule scopes."""
-    if a == b or b == "projection":
-        return a
-    if a == "projection":
-        return b
-    return "synapse"
-
-
-def fits(value_scope: str, target_scope: str) -> bool:
-    return join(value_scope, target_scope) == target_scope
+join, fits = scopes.join, scopes.fits
 
 
 def flatten_rule(spec: Spec, name: str, stack: tuple[str, ...] = ()) -> tuple[dict[str, tuple[Located[Rule], Path, Any]], list[tuple[Located[Rule], int, str]]]:
