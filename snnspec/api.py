@@ -29,7 +29,7 @@ def _backend(name: str) -> Any:
 
 
 #: Compiler modules outside the backends that shape generated code (the IR itself is hashed as data).
-_SHARED_SOURCES = ("codegen.py", "errors.py", "expr", "ir", "spec")
+_SHARED_SOURCES = ("codegen.py", "errors.py", "lowered.py", "expr", "ir", "spec")
 
 
 def digest_sources(backend: str) -> list[Path]:

@@ -15,12 +15,12 @@ and of the float-vs-fixed tests).
 
 from __future__ import annotations
 
-import keyword
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from snnspec import lowered
 from snnspec.codegen import Printer, neuron_program, render, rule_program
 from snnspec.errors import SpecError  # noqa: F401  (raised through SourceFile.error)
 from snnspec.expr.evaluate import evaluate
@@ -35,11 +35,10 @@ RESERVED = {"np", "rt", "math", "self", "P", "X", "st", "ST", "T", "k", "t", "tc
             "TAB", "mode"}
 MAX_MAG = 62  # an int64 intermediate keeps |x| < 2**62
 QAT_MAG = 53  # the QAT target computes in float64, exact for integers below 2**53
-RULE_SCOPE_SHAPE = {k: (lambda e, k=k: scopes.shape(k, e.pre, e.post)) for k in scopes.RULE_SCOPES}
 
 
 def mangle(name: str) -> str:
-    return name + "_" if keyword.iskeyword(name) or name in RESERVED else name
+    return lowered.mangle(name, RESERVED)
 
 
 # ----------------------------------------------------------------------------------------- formats
@@ -548,8 +547,7 @@ class FloatPrinter(Printer):
 # ----------------------------------------------------------------------------------------- neurons
 def constants_of(params: dict[str, Any]) -> dict[str, float]:
     """Parameters fixed at compile time (not learnable, one value per population or projection)."""
-    return {k: float(p.value) for k, p in params.items()
-            if not p.learnable and p.scope in ("population", "projection") and p.init is None and p.value is not None}
+    return lowered.constants(params)
 
 
 def param_bound(p: Any, fan_in: int = 1) -> float:
@@ -705,20 +703,14 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
     prof.float_constants = constants
     prof.array = array
     xp = "xp" if array in ("torch", "qat") else "np"
+    low = lowered.lower(ir)
     g = ir.graph
-    pops = {p.name: p for p in ir.nodes("population")}
-    projs = ir.projections()
-    inputs = {i.name: i for i in ir.nodes("input")}
-    modules = {m.name: m for m in ir.nodes("module")}
-    routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
-    tensors: list[dict[str, Any]] = []
-    state: list[dict[str, Any]] = []
-    masks: dict[str, dict[str, Any]] = {}
+    pops, projs, inputs, modules, routes = low.populations, low.projections, low.inputs, low.modules, low.routes
     out_fmt: dict[str, Fmt] = {}  # per node: the format of its per-step output in the step
 
+    # formats, in the order the profile hands them out
     for name in list(inputs) + list(modules):  # a module feeding a projection is quantised like an input
-        out_fmt[name] = prof.fmt(name, "input", register=any(e.source == name for e in projs))
-    # populations: state formats, parameter tensors
+        out_fmt[name] = prof.fmt(name, "input", register=low.feeds(name))
     pop_fmts: dict[str, dict[str, Fmt]] = {}
     pop_pfmts: dict[str, dict[str, Fmt]] = {}
     cur_fmt: dict[str, Fmt] = {}
@@ -726,91 +718,77 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         cls = "output" if p.role == "readout" else "membrane"
         pop_fmts[p.name] = {v: prof.fmt(f"{p.name}.{v}", cls) for v in p.model.state}
         cur_fmt[p.name] = prof.fmt(f"{p.name}.{p.model.input}", "current")
-        consts = constants_of(p.params)
-        pop_pfmts[p.name] = {}
-        for pname, pd in p.params.items():
-            if pname in consts:
-                continue
-            f = prof.fmt(f"{p.name}.{pname}", "parameter", param_bound(pd))
-            pop_pfmts[p.name][pname] = f
-            tensors.append(_tensor(f"{p.name}__{pname}", pd, [p.size] if pd.scope == "neuron" else [], f))
-        for v, vd in p.model.state.items():
-            state.append({"name": f"{p.name}__{v}", "shape": [p.size], "init": vd.init,
-                          "format": pop_fmts[p.name][v].to_dict()})
-        if p.model.spiking:
-            out_fmt[p.name] = Fmt(1, 0, False, "saturate", "spike")
-        else:
-            out_fmt[p.name] = pop_fmts[p.name][p.model.output]
-    # projections
+        pop_pfmts[p.name] = {pname: prof.fmt(f"{p.name}.{pname}", "parameter", param_bound(pd))
+                             for pname, pd in p.params.items() if pname not in low.pop_constants[p.name]}
+        out_fmt[p.name] = Fmt(1, 0, False, "saturate", "spike") if p.model.spiking else pop_fmts[p.name][p.model.output]
     w_fmt: dict[str, Fmt] = {}
     rule_fmts: dict[str, tuple[dict[str, Fmt], dict[str, Fmt], dict[str, Fmt]]] = {}
     for e in projs:
-        bound = init_bound(e.weight, e.pre)
-        wf = prof.fmt(f"{e.name}.W", "plastic_weight" if e.plastic else "weight", bound)
-        w_fmt[e.name] = wf
-        w = {"name": f"{e.name}__W", "shape": [e.pre, e.post], "init": e.weight.to_dict(), "fan_in": e.pre,
-             "format": wf.to_dict()}
-        if e.density < 1.0:
-            w["mask"] = True
-            masks[w["name"]] = {"p": e.density, "seed": e.mask_seed or 0}
-        tensors.append(w)
+        w_fmt[e.name] = prof.fmt(f"{e.name}.W", "plastic_weight" if e.plastic else "weight", init_bound(e.weight, e.pre))
         if e.bias:
-            bf = prof.fmt(f"{e.name}.b", "weight", 1.0 / math.sqrt(max(e.pre, 1)))
-            w_fmt[e.name + ".b"] = bf
-            tensors.append({"name": f"{e.name}__b", "shape": [e.post], "fan_in": e.pre, "format": bf.to_dict(),
-                            "init": {"dist": "kaiming_uniform", "scale": 1.0}})
-        if e.delay:
-            state.append({"name": f"{e.name}__delay", "shape": [e.pre], "init": 0.0, "format": out_fmt[e.source].to_dict()})
+            w_fmt[e.name + ".b"] = prof.fmt(f"{e.name}.b", "weight", 1.0 / math.sqrt(max(e.pre, 1)))
         if e.rule is not None:
-            consts = constants_of(e.rule_params)
-            pf: dict[str, Fmt] = {}
-            for pname, pd in e.rule_params.items():
-                if pname in consts:
-                    continue
-                pf[pname] = prof.fmt(f"{e.name}.{pname}", "parameter", param_bound(pd, e.pre))
-                tensors.append(_tensor(f"{e.name}__{pname}", pd, RULE_SCOPE_SHAPE[pd.scope](e), pf[pname], e.pre))
+            pf = {pname: prof.fmt(f"{e.name}.{pname}", "parameter", param_bound(pd, e.pre))
+                  for pname, pd in e.rule_params.items() if pname not in low.rule_constants[e.name]}
             sf = {v: prof.fmt(f"{e.name}.{v}", "eligibility" if vd.scope == "synapse" else "trace")
                   for v, vd in e.rule.state.items()}
             mf = {m: prof.fmt(f"{e.name}.{m}", "modulator") for m in e.rule.modulators}
             rule_fmts[e.name] = (sf, pf, mf)
-            for v, vd in e.rule.state.items():
-                state.append({"name": f"{e.name}__{v}", "shape": RULE_SCOPE_SHAPE[vd.scope](e), "init": vd.init,
-                              "format": sf[v].to_dict()})
-            state.append({"name": f"{e.name}__dW", "shape": [e.pre, e.post], "init": 0.0, "format": wf.to_dict()})
-            prof.used[f"{e.name}.dW"] = wf  # the per-sample deviation of the plastic weights, W = W0 + dW
-    state.append({"name": "t", "shape": [], "init": 0.0, "format": Fmt(31, 0, True, "wrap", "counter").to_dict()})
+            prof.used[f"{e.name}.dW"] = w_fmt[e.name]  # the per-sample deviation of the plastic weights, W = W0 + dW
+
+    def tensor_fmt(t: lowered.Tensor) -> Fmt:
+        if t.kind == "weight":
+            return w_fmt[t.owner]
+        if t.kind == "bias":
+            return w_fmt[t.owner + ".b"]
+        return pop_pfmts[t.owner][t.param] if t.kind == "neuron" else rule_fmts[t.owner][1][t.param]
+
+    def state_fmt(v: lowered.State) -> Fmt:
+        if v.kind == "neuron":
+            return pop_fmts[v.owner][v.var]
+        if v.kind == "delay":
+            return out_fmt[low.projection(v.owner).source]
+        if v.kind == "rule":
+            return rule_fmts[v.owner][0][v.var]
+        return w_fmt[v.owner] if v.kind == "dW" else Fmt(31, 0, True, "wrap", "counter")
+
+    tensors = [_tensor(t, tensor_fmt(t)) for t in low.tensors if not t.constant]
+    state = [{"name": v.name, "shape": v.shape, "init": v.init, "format": state_fmt(v).to_dict()} for v in low.state]
 
     # generated functions, one per (model or rule, constants, formats)
-    neurons: dict[tuple, dict[str, Any]] = {}
-    pop_variant: dict[str, str] = {}
+    def neuron_key(p: PopulationNode) -> tuple:
+        return (p.model.name, tuple(sorted(low.pop_constants[p.name].items())),
+                tuple(sorted((k, f) for k, f in pop_fmts[p.name].items())), cur_fmt[p.name],
+                tuple(sorted(pop_pfmts[p.name].items())))
+
+    names, pop_variant = lowered.variant_names((p.name, p.model.name, neuron_key(p)) for p in pops.values())
+    first = {}
     for p in pops.values():
-        key = (p.model.name, tuple(sorted(constants_of(p.params).items())),
-               tuple(sorted((k, f) for k, f in pop_fmts[p.name].items())), cur_fmt[p.name],
-               tuple(sorted(pop_pfmts[p.name].items())))
-        if key not in neurons:
-            same = sum(1 for k in neurons if k[0] == p.model.name)
-            variant = p.model.name if same == 0 else f"{p.model.name}_{same + 1}"
-            neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name],
-                                          site_base=500_000 + 1000 * len(neurons), located=ir.spec.neurons.get(p.model.name))
-        pop_variant[p.name] = neurons[key]["name"]
-    rules: dict[tuple, dict[str, Any]] = {}
-    rule_variant: dict[str, str] = {}
-    site_base = 0
-    for e in projs:
-        if e.rule is None:
-            continue
+        first.setdefault(neuron_key(p), p)
+    neurons: dict[tuple, dict[str, Any]] = {}
+    for i, (key, variant) in enumerate(names.items()):
+        p = first[key]
+        neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name],
+                                      site_base=500_000 + 1000 * i, located=ir.spec.neurons.get(p.model.name))
+
+    def rule_key(e: ProjectionEdge) -> tuple:
         sf, pf, mf = rule_fmts[e.name]
-        spre = _val_of(out_fmt[e.source], "s_pre")
-        spost = _val_of(out_fmt[e.target], "s_post")
-        key = (e.rule.name, tuple(sorted(constants_of(e.rule_params).items())), tuple(sorted(sf.items())),
-               tuple(sorted(pf.items())), tuple(sorted(mf.items())), w_fmt[e.name], out_fmt[e.source], out_fmt[e.target])
-        if key not in rules:
-            same = sum(1 for k in rules if k[0] == e.rule.name)
-            variant = e.rule.name if same == 0 else f"{e.rule.name}_{same + 1}"
-            rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], spre, spost, mf, site_base,
-                                      located=ir.spec.rules.get(e.rule.name))
-            site_base += rules[key]["sites"] + 1000
-        rule_variant[e.name] = rules[key]["name"]
+        return (e.rule.name, tuple(sorted(low.rule_constants[e.name].items())), tuple(sorted(sf.items())),
+                tuple(sorted(pf.items())), tuple(sorted(mf.items())), w_fmt[e.name], out_fmt[e.source], out_fmt[e.target])
+
+    plastic = [e for e in projs if e.rule is not None]
+    rnames, rule_variant = lowered.variant_names((e.name, e.rule.name, rule_key(e)) for e in plastic)
+    rfirst: dict[tuple, ProjectionEdge] = {}
+    for e in plastic:
+        rfirst.setdefault(rule_key(e), e)
+    rules: dict[tuple, dict[str, Any]] = {}
+    site_base = 0
+    for key, variant in rnames.items():
+        e = rfirst[key]
+        sf, pf, mf = rule_fmts[e.name]
+        rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], _val_of(out_fmt[e.source], "s_pre"),
+                                  _val_of(out_fmt[e.target], "s_post"), mf, site_base, located=ir.spec.rules.get(e.rule.name))
+        site_base += rules[key]["sites"] + 1000
 
     # the step, in schedule order
     body: list[str] = []
@@ -833,12 +811,10 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
 
     for name in inputs:
         body.append(f'x_{name} = X["{name}"]' + (".reshape(X[\"%s\"].shape[0], -1)" % name if inputs[name].history > 1 else ""))
-        if fixed and any(e.source == name for e in projs):
+        if fixed and low.feeds(name):
             f = out_fmt[name]
             body.append(f'q_{name} = rt.quantise(x_{name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{name}", ST)')
-    import networkx as nx
-
-    essential = {m for m in modules if any(ir.node(d).kind in ("population", "modulator") for d in nx.descendants(g, m))}
+    essential = low.essential
     for op in ir.schedule:
         if op["op"] == "module":
             m = modules[op["name"]]
@@ -849,7 +825,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
             body.append(f"# module {m.name} ({m.module}), float on the host")
             call = f'self.mods["{m.name}"]({arg})'
             body.append(f"o_{m.name} = {call}" if m.name in essential else f'o_{m.name} = {call} if "{m.name}" in need else None')
-            if fixed and any(e.source == m.name for e in projs):
+            if fixed and low.feeds(m.name):
                 f = out_fmt[m.name]
                 body.append(f'q_{m.name} = rt.quantise(o_{m.name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{m.name}", ST)')
         elif op["op"] == "population":
@@ -937,12 +913,11 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         "name": ir.name,
         "mode": mode,
         "tensors": tensors,
-        "masks": masks,
-        "modules": {m.name: m.to_dict() for m in modules.values()},
+        "masks": low.masks,
+        "modules": low.modules_meta(),
         "state": state,
-        "inputs": {i.name: {"size": i.size, "history": i.history, **({"source": i.source} if i.source else {})}
-                   for i in inputs.values()},
-        "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
+        "inputs": low.inputs_meta(),
+        "outputs": low.outputs_meta(),
         "formats": {k: f.to_dict() for k, f in prof.used.items()},
         "rounding": prof.rounding,
         "seed": prof.seed,
@@ -958,7 +933,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         "body": body,
         "outputs": outputs,
         "uses_tables": bool(all_tables),
-        "schedule": [f"{s['op']} {s.get('name') or s.get('projection') or ''}".strip() for s in ir.schedule],
+        "schedule": low.schedule_lines(),
         "files": ir.spec.files,
         "profile": {"rounding": prof.rounding, "seed": prof.seed, "t_max": prof.t_max},
         "array": array,
@@ -982,12 +957,21 @@ def _float_of(node: str, ir: IR, out_fmt: dict[str, Fmt], fixed: bool) -> str:
     return f"rt.dequantise(y_{node}, {out_fmt[node].frac})"
 
 
-def _tensor(name: str, p: Any, shape: list[int], f: Fmt, fan_in: int = 1) -> dict[str, Any]:
-    d: dict[str, Any] = {"name": name, "shape": shape, "fan_in": fan_in, "format": f.to_dict()}
-    if p.init is not None:
-        d["init"] = p.init.to_dict()
+def _tensor(t: lowered.Tensor, f: Fmt) -> dict[str, Any]:
+    """A lowered tensor with its format, as the generated module's META record."""
+    if t.kind == "weight":
+        d = {"name": t.name, "shape": t.shape, "init": t.init, "fan_in": t.fan_in, "format": f.to_dict()}
+        if t.mask:
+            d["mask"] = True
+        return d
+    if t.kind == "bias":
+        return {"name": t.name, "shape": t.shape, "fan_in": t.fan_in, "format": f.to_dict(), "init": t.init}
+    assert t.source is not None
+    d = {"name": t.name, "shape": t.shape, "fan_in": t.fan_in, "format": f.to_dict()}
+    if t.source.init is not None:
+        d["init"] = t.source.init.to_dict()
     else:
-        d["value"] = p.value
+        d["value"] = t.source.value
     return d
 
 

@@ -9,7 +9,6 @@ are time-batched again.
 
 from __future__ import annotations
 
-import keyword
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,23 +16,22 @@ from typing import Any
 
 import networkx as nx
 
+from snnspec import lowered
 from snnspec.backends.torch import native
 from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program, straight_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
 from snnspec.ir.passes import task_graph
-from snnspec.spec import scopes
-from snnspec.spec.check import NeuronDef, ParamDef
+from snnspec.spec.check import NeuronDef
 
 TEMPLATES = Path(__file__).parent / "templates"
 RESERVED = {"torch", "rt", "math", "self", "P", "X", "st", "T", "k", "c", "win", "need", "ctx", "tw", "kind", "slope",
             "strict", "I", "t", "s", "arg", "s_det", "outs", "sg"}
-RULE_SCOPE_SHAPE = {k: (lambda e, k=k: scopes.shape(k, e.pre, e.post)) for k in scopes.RULE_SCOPES}
 
 
 def mangle(name: str) -> str:
     """Spec symbols as Python names (keywords and the generated code's own names get a trailing '_')."""
-    return name + "_" if keyword.iskeyword(name) or name in RESERVED else name
+    return lowered.mangle(name, RESERVED)
 
 
 _OUT_FN = {"+": "torch.add", "-": "torch.sub", "*": "torch.mul", "/": "torch.div"}
@@ -108,8 +106,7 @@ class TorchPrinter(Printer):
 # ----------------------------------------------------------------------------------------- neurons
 def constants_of(pop: PopulationNode) -> dict[str, float]:
     """Parameters of ``pop`` fixed at compile time: not learnable, one value per population."""
-    return {k: float(p.value) for k, p in pop.params.items()
-            if not p.learnable and p.scope == "population" and p.init is None and p.value is not None}
+    return lowered.constants(pop.params)
 
 
 def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, constants: dict[str, float] | None = None,
@@ -418,8 +415,7 @@ def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> d
 
 def rule_constants(e: ProjectionEdge) -> dict[str, float]:
     """Rule parameters of ``e`` fixed at compile time: not learnable, one value per projection."""
-    return {k: float(p.value) for k, p in e.rule_params.items()
-            if not p.learnable and p.scope == "projection" and p.init is None and p.value is not None}
+    return lowered.constants(e.rule_params)
 
 
 def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any]:
@@ -659,56 +655,39 @@ class _Net:
     masks: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
-def _param_tensor(name: str, p: ParamDef, shape: list[int], fan_in: int = 1) -> dict[str, Any]:
-    d: dict[str, Any] = {"name": name, "shape": shape, "learnable": p.learnable, "fan_in": fan_in}
-    if p.init is not None:
-        d["init"] = p.init.to_dict()
-    else:
-        d["value"] = p.value
+def _tensor_meta(t: lowered.Tensor) -> dict[str, Any]:
+    """A lowered tensor as the generated module's META record."""
+    if t.kind in ("neuron", "rule"):
+        assert t.source is not None
+        d: dict[str, Any] = {"name": t.name, "shape": t.shape, "learnable": t.learnable, "fan_in": t.fan_in}
+        if t.source.init is not None:
+            d["init"] = t.source.init.to_dict()
+        else:
+            d["value"] = t.source.value
+        return d
+    d = {"name": t.name, "shape": t.shape, "learnable": t.learnable, "init": t.init, "fan_in": t.fan_in}
+    if t.mask:
+        d["mask"] = True
     return d
 
 
 def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     """The template context of the whole generated module; ``exact`` keeps the gradient through resets;
     ``batched=False`` steps every task under autograd (no time-batched windows: a reference)."""
+    low = lowered.lower(ir)
     net = _Net(ir)
     g = ir.graph
-    pops = {p.name: p for p in ir.nodes("population")}
-    projs = ir.projections()
-    # tensors (parameters and constants) and state
-    for p in pops.values():
-        for pname, pd in p.params.items():
-            net.tensors.append(_param_tensor(f"{p.name}__{pname}", pd, [p.size] if pd.scope == "neuron" else []))
-        for v, vd in p.model.state.items():
-            net.state.append({"name": f"{p.name}__{v}", "shape": [p.size], "init": vd.init})
-    synapse_state: list[str] = []
-    for e in projs:
-        w = {"name": f"{e.name}__W", "shape": [e.pre, e.post], "learnable": e.learnable, "init": e.weight.to_dict(), "fan_in": e.pre}
-        if e.density < 1.0:
-            w["mask"] = True
-            net.masks[w["name"]] = {"p": e.density, "seed": e.mask_seed or 0}
-        net.tensors.append(w)
-        if e.bias:
-            net.tensors.append({"name": f"{e.name}__b", "shape": [e.post], "learnable": e.learnable,
-                                "init": {"dist": "kaiming_uniform", "scale": 1.0}, "fan_in": e.pre})
-        if e.delay:
-            net.state.append({"name": f"{e.name}__delay", "shape": [e.pre], "init": 0.0})
-        if e.rule is not None:
-            for pname, pd in e.rule_params.items():
-                net.tensors.append(_param_tensor(f"{e.name}__{pname}", pd, RULE_SCOPE_SHAPE[pd.scope](e), fan_in=e.pre))
-            for v, vd in e.rule.state.items():
-                net.state.append({"name": f"{e.name}__{v}", "shape": RULE_SCOPE_SHAPE[vd.scope](e), "init": vd.init})
-                if vd.scope == "synapse":
-                    synapse_state.append(f"{e.name}__{v}")
-            net.state.append({"name": f"{e.name}__dW", "shape": [e.pre, e.post], "init": 0.0})
-            synapse_state.append(f"{e.name}__dW")
-    net.state.append({"name": "t", "shape": [], "init": 0.0})
+    pops, projs = low.populations, low.projections
+    net.tensors = [_tensor_meta(t) for t in low.tensors]
+    net.masks = dict(low.masks)
+    net.state = [{"name": v.name, "shape": v.shape, "init": v.init} for v in low.state]
+    synapse_state = low.synapse_state
 
     before, group, after = partition(ir, batched)
     # in schedule order (a set here made the generated code depend on PYTHONHASHSEED)
     in_group = list(dict.fromkeys(t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")))
-    routes = {d["ir"].target: d["ir"] for _, _, d in g.edges(data=True) if d["ir"].kind == "route"}
-    essential = _essential_modules(ir)
+    routes = low.routes
+    essential = low.essential
 
     def window_of(node: str, flat: bool = True) -> str:
         kind = ir.node(node).kind
@@ -760,26 +739,11 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
                 terms.append(f"{src} @ {W}{b}")
         return terms
 
-    # one generated neuron function per (model, inlined constants)
-    variants: dict[tuple, str] = {}
-    pop_variant: dict[str, str] = {}
-    for p in pops.values():
-        key = (p.model.name, tuple(sorted(constants_of(p).items())))
-        if key not in variants:
-            n_same = sum(1 for k in variants if k[0] == p.model.name)
-            variants[key] = p.model.name if n_same == 0 else f"{p.model.name}_{n_same + 1}"
-        pop_variant[p.name] = variants[key]
-
-    rule_variants: dict[tuple, str] = {}
-    rule_variant: dict[str, str] = {}
-    for e in projs:
-        if e.rule is None:
-            continue
-        key = (e.rule.name, tuple(sorted(rule_constants(e).items())))
-        if key not in rule_variants:
-            n_same = sum(1 for k in rule_variants if k[0] == e.rule.name)
-            rule_variants[key] = e.rule.name if n_same == 0 else f"{e.rule.name}_{n_same + 1}"
-        rule_variant[e.name] = rule_variants[key]
+    # one generated neuron function per (model, inlined constants), one rule function per (rule, constants)
+    variants, pop_variant = lowered.variant_names(
+        (p.name, p.model.name, (p.model.name, tuple(sorted(low.pop_constants[p.name].items())))) for p in pops.values())
+    _, rule_variant = lowered.variant_names(
+        (e.name, e.rule.name, (e.rule.name, tuple(sorted(low.rule_constants[e.name].items())))) for e in projs if e.rule is not None)
 
     def pop_call(pop: PopulationNode, current: str, batched: bool) -> list[str]:
         model = pop_variant[pop.name]
@@ -876,7 +840,6 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
                   for key, name in variants.items()}
     fused = _fused_group(ir, group, in_group, routes, {p: neuron_ctx[pop_variant[p]] for p in pops},
                          {e.name: rules[rule_variant[e.name]] for e in projs if e.rule is not None}, window_of) if group else None
-    modules_meta = {m.name: m.to_dict() for m in ir.nodes("module")}
     needed_inputs = sorted({s for m in ir.nodes("module") for s in m.sources if ir.node(s).kind == "input"} |
                            {e.source for e in projs if ir.node(e.source).kind == "input"} |
                            {d["ir"].source for _, _, d in g.edges(data=True) if d["ir"].kind == "route" and ir.node(d["ir"].source).kind == "input"})
@@ -884,12 +847,11 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         "name": ir.name,
         "tensors": net.tensors,
         "masks": net.masks,
-        "modules": modules_meta,
+        "modules": low.modules_meta(),
         "state": net.state,
-        "inputs": {i.name: {"size": i.size, "history": i.history, **({"source": i.source} if i.source else {})}
-                   for i in ir.nodes("input")},
+        "inputs": low.inputs_meta(),
         "needed_inputs": needed_inputs,
-        "outputs": {name: o["node"] for name, o in g.graph["outputs"].items()},
+        "outputs": low.outputs_meta(),
         "probes": sorted(p.name for p in pops.values()),
         "synapse_state": synapse_state,
         "synapse_elements": sum(e.pre * e.post for e in projs if e.rule is not None),
@@ -913,7 +875,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         "group_out_windows": [window_of(n) for n in net.group_outs],
         "outputs": outputs,
         "probes": probes,
-        "schedule": [f"{s['op']} {s.get('name') or s.get('projection') or ''}".strip() for s in ir.schedule],
+        "schedule": low.schedule_lines(),
         "partition": {"before": before, "group": group, "after": after},
         "files": ir.spec.files,
     }
@@ -1059,18 +1021,6 @@ def _task_sources(ir: IR, task: str) -> set[str]:
     if kind == "population":
         return {e.source for e in ir.projections() if e.target == name}
     return set()
-
-
-def _essential_modules(ir: IR) -> set[str]:
-    """Modules whose output the dynamics need (they feed a population or a modulator), not just an output."""
-    g = ir.graph
-    out = set()
-    for m in ir.nodes("module"):
-        for d in nx.descendants(g, m.name):
-            if ir.node(d).kind in ("population", "modulator"):
-                out.add(m.name)
-                break
-    return out
 
 
 def generate(ir: IR, digest: str = "", exact: bool = False, batched: bool = True) -> str:
