@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from snnspec.expr.diff import add, diff, mul, rename, simplify, sub
-from snnspec.expr.nodes import Binary, Call, Compare, Logic, Node, Num, Sym, Unary
+from snnspec.expr.nodes import Assign, Binary, Call, Compare, Logic, Node, Num, Sym, Unary
 from snnspec.spec.check import NeuronDef, RuleDef
 
 # ------------------------------------------------------------------------------------------ jinja
@@ -106,13 +106,6 @@ def _balanced(s: str) -> bool:
 
 
 # ----------------------------------------------------------------------------------- neuron programs
-@dataclass
-class Assign:
-    target: str
-    expr: Node
-    kind: str = "eq"  # eq | spike | reset
-
-
 @dataclass
 class NeuronProgram:
     """One step of a neuron model in SSA form (and its adjoint).

@@ -21,7 +21,7 @@ from snnspec.backends.torch import native
 from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program, straight_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
-from snnspec.ir.passes import task_graph
+from snnspec.ir.passes import Task, task_graph
 from snnspec.spec.check import NeuronDef
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -609,23 +609,23 @@ def _factors(node: Any) -> list[Any]:
 
 
 # ------------------------------------------------------------------------------------- partition
-def partition(ir: IR, batched: bool = True) -> tuple[list[str], list[str], list[str]]:
+def partition(ir: IR, batched: bool = True) -> tuple[list[Task], list[Task], list[Task]]:
     """Split the schedule's tasks into (before, group, after): the group holds every population with a
     plastic or delayed input, every plasticity task, sources of delayed projections, and whatever lies on
     a path between two of them. ``batched=False`` steps everything (the plain-autograd reference)."""
     tg = task_graph(ir)
-    order = [(f"{s['op']}:{s.get('name') or s.get('projection')}") for s in ir.schedule if s["op"] != "store_delayed"]
+    order = [Task(s["op"], s.get("name") or s.get("projection")) for s in ir.schedule if s["op"] != "store_delayed"]
     if not batched:
         return [], order, []
     stepped: set[str] = set()
     for e in ir.projections():
         if e.plastic:
-            stepped |= {f"population:{e.target}", f"plasticity:{e.name}"}
+            stepped |= {Task("population", e.target), Task("plasticity", e.name)}
         if e.delay:
-            stepped.add(f"population:{e.target}")
+            stepped.add(Task("population", e.target))
             kind = ir.node(e.source).kind
             if kind in ("population", "module"):
-                stepped.add(f"{kind}:{e.source}")
+                stepped.add(Task(kind, e.source))
     changed = True
     while changed and stepped:
         changed = False
@@ -685,7 +685,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
 
     before, group, after = partition(ir, batched)
     # in schedule order (a set here made the generated code depend on PYTHONHASHSEED)
-    in_group = list(dict.fromkeys(t.split(":", 1)[1] for t in group if not t.startswith("plasticity:")))
+    in_group = list(dict.fromkeys(t.name for t in group if t.kind != "plasticity"))
     routes = low.routes
     essential = low.essential
 
@@ -767,7 +767,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         return [f'y_{pop.name}, {outs} = neuron_{model}_step({current}, t.unsqueeze(-1), *self.sg("{pop.model.name}"), {", ".join(state)}{", " if params else ""}{params})']
 
     def batched_task(task: str, out: list[str]) -> None:
-        kind, name = task.split(":", 1)
+        kind, name = task
         if kind == "module":
             out.append(f"# module {name} ({ir.node(name).module}), over the whole window")
             out.append(module_line(name, batched=True))
@@ -785,7 +785,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     if group:
         body = net.body
         for task in group:
-            kind, name = task.split(":", 1)
+            kind, name = task
             if kind == "module":
                 body.append(f"# module {name}")
                 body.append(module_line(name, batched=False))
@@ -895,9 +895,9 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     from snnspec.backends.torch import native_group as ng
 
     projs = ir.projections()
-    if any(not (t.startswith("population:") or t.startswith("plasticity:")) for t in group):
+    if any(t.kind not in ("population", "plasticity") for t in group):
         return None
-    pop_names = [t.split(":", 1)[1] for t in group if t.startswith("population:")]
+    pop_names = [t.name for t in group if t.kind == "population"]
     windows: list[str] = []
     widths: list[int] = []
 
@@ -949,9 +949,9 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
         models.append(pop.model.name)
     grules, rparams, rstates = [], [], []
     for t in group:
-        if not t.startswith("plasticity:"):
+        if t.kind != "plasticity":
             continue
-        e = next(x for x in projs if x.name == t.split(":", 1)[1])
+        e = next(x for x in projs if x.name == t.name)
         parts = rules[e.name]["native_parts"]
         assert e.rule is not None and parts is not None
         mods = {}
@@ -965,13 +965,13 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
         # the seed back; here the bar is stored like any other (only a start's stays in place, in the frame)
         n_start = len(parts["state_scopes"])
         grads = parts["grads"] + [x for x in parts["passthrough"] if x not in parts["inputs"][:n_start]]
-        grules.append(ng.GroupRule(e.name, e.pre, e.post, pop_names.index(e.target), -1 if inside else win(e.source),
-                                   parts["prog"], parts["inputs"], parts["scopes"], parts["finals"], parts["saved_outputs"],
-                                   parts["recompute"], parts["adjoint"], parts["seeds"], grads,
-                                   parts["passthrough"], parts["state_scopes"], mods, parts["params"],
-                                   pop_names.index(e.source) if inside else None,
-                                   next((d for d, dn in enumerate(dense) if dn.name == e.name), None) if e.delay else None,
-                                   _inverse(parts)))
+        program = {k: parts[k] for k in ("prog", "inputs", "scopes", "finals", "saved_outputs", "recompute", "adjoint",
+                                         "seeds", "passthrough", "state_scopes", "params")}
+        grules.append(ng.GroupRule(
+            name=e.name, P=e.pre, Q=e.post, pop=pop_names.index(e.target), src=-1 if inside else win(e.source),
+            grads=grads, mods=mods, **program, src_pop=pop_names.index(e.source) if inside else None,
+            src_delay=next((d for d, dn in enumerate(dense) if dn.name == e.name), None) if e.delay else None,
+            inverse=_inverse(parts)))
         rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
         rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
     source = ng.group_source("group", gpops, grules, widths, dense)
@@ -1014,8 +1014,8 @@ def _ident(expr: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in expr).strip("_").replace("__", "_")
 
 
-def _task_sources(ir: IR, task: str) -> set[str]:
-    kind, name = task.split(":", 1)
+def _task_sources(ir: IR, task: Task) -> set[str]:
+    kind, name = task
     if kind == "module":
         return set(ir.node(name).sources)
     if kind == "population":

@@ -26,7 +26,7 @@ from typing import Any
 import networkx as nx
 
 from snnspec.expr.diff import ZERO, add, div, mul, neg, rename, simplify, sub
-from snnspec.expr.nodes import Binary, Node, Num, Sym, Unary
+from snnspec.expr.nodes import Assign, Binary, Node, Num, Sym, Unary
 
 
 @dataclass
@@ -52,8 +52,6 @@ def invert_step(forward: list[Any], inputs: list[str], starts: list[str], finals
     """The inverse of a step (``forward``: SSA assignments with ``.target``/``.expr``) for the states whose
     values before and after it are ``starts[k]`` and ``finals[k]``; None if one of them is not affine in itself
     with a constant nonzero coefficient."""
-    from snnspec.codegen import Assign
-
     expr = {a.target: a.expr for a in forward}
     unknown = set(starts)
     deps: dict[str, set[str]] = {x: ({x} if x in unknown else set()) for x in inputs}

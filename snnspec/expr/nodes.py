@@ -128,6 +128,16 @@ class Equation:
         return f"d{self.target}/dt = {self.expr}" if self.ode else f"{self.target} = {self.expr}"
 
 
+@dataclass
+class Assign:
+    """One statement of a straight-line step program in SSA form: ``target = expr`` (``kind``: ``eq``, or the
+    ``spike`` / ``reset`` of a neuron step)."""
+
+    target: str
+    expr: Node
+    kind: str = "eq"  # eq | spike | reset
+
+
 def count_ops(node: Node) -> int:
     """Arithmetic operations in ``node`` (for the cost pass)."""
     return sum(1 for n in node.walk() if isinstance(n, (Unary, Binary, Compare, Logic, Call)))

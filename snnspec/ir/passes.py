@@ -8,7 +8,7 @@ step's output of its source, so it adds no dependency; every other cycle is an e
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import networkx as nx
 
@@ -126,6 +126,16 @@ def cost(ir: IR, check_limits: bool = True) -> dict[str, Any]:
     return result
 
 
+class Task(NamedTuple):
+    """One task of a step: ``kind`` is ``population``, ``module`` or ``plasticity`` (``name``: the projection)."""
+
+    kind: str
+    name: str
+
+    def __str__(self) -> str:
+        return f"{self.kind}:{self.name}"
+
+
 def task_graph(ir: IR) -> nx.DiGraph:
     """Dependencies between the tasks of one step (zero-delay edges only)."""
     g = ir.graph
@@ -134,31 +144,31 @@ def task_graph(ir: IR) -> nx.DiGraph:
     for name, data in g.nodes(data=True):
         kind = data["ir"].kind
         if kind in ("population", "module"):
-            t.add_node(f"{kind}:{name}", order=order)
+            t.add_node(Task(kind, name), order=order)
             order += 1
     for e in ir.projections():
         src_kind = g.nodes[e.source]["ir"].kind
         if e.delay == 0 and src_kind in ("population", "module"):
-            t.add_edge(f"{src_kind}:{e.source}", f"population:{e.target}", projection=e.name)
+            t.add_edge(Task(src_kind, e.source), Task("population", e.target), projection=e.name)
         if e.rule is not None:
-            task = f"plasticity:{e.name}"
+            task = Task("plasticity", e.name)
             t.add_node(task, order=order)
             order += 1
-            t.add_edge(f"population:{e.target}", task)
+            t.add_edge(Task("population", e.target), task)
             if src_kind in ("population", "module"):
-                t.add_edge(f"{src_kind}:{e.source}", task)
+                t.add_edge(Task(src_kind, e.source), task)
     for name, data in g.nodes(data=True):
         node = data["ir"]
         if node.kind == "module":
             for s in node.sources:
                 sk = g.nodes[s]["ir"].kind
                 if sk in ("population", "module"):
-                    t.add_edge(f"{sk}:{s}", f"module:{name}")
+                    t.add_edge(Task(sk, s), Task("module", name))
         elif node.kind == "modulator":
             for src, _, ed in g.in_edges(name, data=True):
                 sk = g.nodes[src]["ir"].kind
                 if sk == "module":
-                    t.add_edge(f"module:{src}", f"plasticity:{node.projection}")
+                    t.add_edge(Task("module", src), Task("plasticity", node.projection))
     return t
 
 
@@ -170,7 +180,7 @@ def schedule(ir: IR) -> list[dict[str, Any]]:
     except nx.NetworkXNoCycle:
         cycle = None
     if cycle:
-        names = [u.split(":", 1)[1] for u, _ in cycle] + [cycle[0][0].split(":", 1)[1]]
+        names = [u.name for u, _ in cycle] + [cycle[0][0].name]
         projs = [t.edges[u, v].get("projection") for u, v in cycle]
         projs = [p for p in projs if p]
         edge = max((e for e in ir.projections() if e.name in projs), key=lambda e: e.index, default=None)
@@ -179,7 +189,7 @@ def schedule(ir: IR) -> list[dict[str, Any]]:
     steps: list[dict[str, Any]] = []
     g = ir.graph
     for task in nx.lexicographical_topological_sort(t, key=lambda n: t.nodes[n]["order"]):
-        kind, name = task.split(":", 1)
+        kind, name = task
         if kind == "population":
             inputs = [d["ir"].name for _, _, d in sorted(g.in_edges(name, data=True), key=lambda x: getattr(x[2]["ir"], "index", 0)) if d["ir"].kind == "projection"]
             steps.append({"op": "population", "name": name, "projections": inputs})
