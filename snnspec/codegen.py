@@ -267,6 +267,87 @@ def straight_adjoint(forward: list[Assign], outputs: list[str], wrt: set[str]) -
     return lines, defined
 
 
+@dataclass
+class RuleAdjoint:
+    """The reverse-mode step of a rule program, for any backend to print.
+
+    The step maps ``inputs`` = starts (rule states, then ``dW__0``), ``W0``, ``s_pre``, ``s_post``, ``t``, the
+    modulators and the non-constant parameters to ``final`` (the states after it, then the new weight). ``lines``
+    are the adjoint contributions that reach an input's bar (dead code removed), ``seeds`` the finals whose bar
+    comes from outside, ``saved_outputs`` the finals the backward reads (saved, not recomputed: they are the next
+    step's inputs anyway), ``recompute`` the forward values it reads otherwise. ``index`` gives every input's
+    index letters over (b, i, j) (``spec.scopes.index_letters``); ``passthrough`` maps an input whose bar is one
+    seed handed straight back (``dW__0``'s is ``dW__1``'s) to that final's position, and ``grad_inputs`` are the
+    other inputs with a gradient."""
+
+    prog: RuleProgram
+    start: list[str]
+    final: list[str]
+    inputs: list[str]
+    params: list[str]
+    index: dict[str, str]
+    lines: list[BarTerm]
+    has_bar: set[str]
+    live: set[str]
+    saved_outputs: list[str]
+    recompute: list[Assign]
+    seeds: list[str]
+    grad_inputs: list[str]
+    passthrough: dict[str, int]
+
+
+def rule_adjoint(rule: RuleDef, rule_params: dict[str, Any], constants: dict[str, float]) -> RuleAdjoint:
+    """The adjoint of one step of ``rule`` with ``constants`` inlined (see ``RuleAdjoint``)."""
+    from snnspec.spec import scopes as sc
+
+    prog = rule_program(rule, constants)
+    start = [prog.start[v] for v in rule.state] + ["dW__0"]
+    final = [prog.final[v] for v in rule.state] + [prog.weight]
+    mods = list(rule.modulators)
+    params = [p for p in rule.params if p not in constants]
+    inputs = start + ["W0", "s_pre", "s_post", "t"] + mods + params
+    wrt = set(inputs) - {"t"} | {a.target for a in prog.forward}
+    lines, has_bar = straight_adjoint(prog.forward, list(dict.fromkeys(final)), wrt)
+    # dead-code elimination: keep the contributions that reach an input's bar, and the forward values they read
+    live = {x for x in inputs if x != "t"}
+    kept = []
+    for b in reversed(lines):
+        if b.var in live:
+            kept.append(b)
+            live |= {sy.name.removesuffix("_bar") for sy in b.term.symbols() if sy.name.endswith("_bar")}
+    lines = kept[::-1]
+    has_bar = {b.var for b in lines} | set(final)
+    need_fwd = {sy.name for b in lines for sy in b.term.symbols()} | {b.var for b in lines}
+    saved_outputs = [f for f in dict.fromkeys(final) if f in need_fwd and f not in inputs]
+    need_fwd -= set(saved_outputs)
+    recompute = []
+    for a in reversed(prog.forward):
+        if a.target in need_fwd:
+            recompute.append(a)
+            need_fwd |= {sy.name for sy in a.expr.symbols()}
+    recompute = recompute[::-1]
+    index = {v: sc.index_letters(rule.state[v.removesuffix("__0")].scope) for v in start[:-1]}
+    index.update({"dW__0": "bij", "W0": "ij", "s_pre": "bi", "s_post": "bj", "t": "b"})
+    index.update({m: sc.index_letters(idx) for m, idx in rule.modulators.items()})
+    index.update({p: sc.index_letters(rule_params[p].scope, batch=False) for p in params})
+    seeds = [f for f in final if f in live]
+    grad_inputs = [x for x in inputs if x in has_bar and x != "t"]
+    # one seed passed straight through, only for a final nothing in the step reads (otherwise its bar is the
+    # seed plus what the step adds to it), of the same shape
+    passthrough = {}
+    read_in_step = {b.var for b in lines}
+    for x in grad_inputs:
+        terms = [b.term for b in lines if b.var == x]
+        if (len(terms) == 1 and isinstance(terms[0], Sym) and terms[0].name.endswith("_bar")
+                and terms[0].name[:-4] in final and terms[0].name[:-4] in live and x not in final
+                and terms[0].name[:-4] not in read_in_step
+                and index.get(x) == index.get(start[final.index(terms[0].name[:-4])])):
+            passthrough[x] = final.index(terms[0].name[:-4])
+    grad_inputs = [x for x in grad_inputs if x not in passthrough]
+    return RuleAdjoint(prog, start, final, inputs, params, index, lines, has_bar, live, saved_outputs, recompute,
+                       seeds, grad_inputs, passthrough)
+
+
 def used_symbols(nodes: list[Node]) -> set[str]:
     return {s.name for n in nodes for s in n.symbols()}
 

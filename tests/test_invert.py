@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from conftest import SPECS
-from snnspec.backends.torch.lower import rule_context
+from snnspec import lowered
+from snnspec.codegen import rule_adjoint
 from snnspec.expr.evaluate import evaluate
 from snnspec.expr.invert import Inverse, invert_step
 from snnspec.ir.build import build_ir
@@ -49,8 +50,11 @@ network:
 
 
 def _parts(path: Path, projection: str) -> dict:
-    ir = build_ir(path)
-    return rule_context(next(e for e in ir.projections() if e.name == projection))["native_parts"]
+    """The rule step's program and its inputs and finals, from the backend-independent adjoint analysis."""
+    e = next(e for e in build_ir(path).projections() if e.name == projection)
+    adj = rule_adjoint(e.rule, e.rule_params, lowered.constants(e.rule_params))
+    return {"prog": adj.prog, "inputs": adj.inputs, "finals": adj.final,
+            "state_scopes": [e.rule.state[v].scope for v in e.rule.state] + ["synapse"]}
 
 
 def _inverse(parts: dict) -> Inverse | None:

@@ -18,7 +18,7 @@ import networkx as nx
 
 from snnspec import lowered
 from snnspec.backends.torch import native
-from snnspec.codegen import NeuronProgram, Printer, RuleProgram, neuron_program, render, rule_program, straight_adjoint
+from snnspec.codegen import NeuronProgram, Printer, neuron_program, render, rule_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
 from snnspec.ir.passes import Task, task_graph
@@ -421,34 +421,10 @@ def rule_constants(e: ProjectionEdge) -> dict[str, float]:
 def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any]:
     assert e.rule is not None
     consts = rule_constants(e)
-    prog: RuleProgram = rule_program(e.rule, consts)
+    adj = rule_adjoint(e.rule, e.rule_params, consts)
+    prog, start, final, inputs, params, lines = adj.prog, adj.start, adj.final, adj.inputs, adj.params, adj.lines
+    has_bar, live, saved_outputs, recompute = adj.has_bar, adj.live, adj.saved_outputs, adj.recompute
     pr = TorchPrinter(keep={"s_pre", "s_post", "t"})
-    start = [prog.start[v] for v in e.rule.state] + ["dW__0"]
-    final = [prog.final[v] for v in e.rule.state] + [prog.weight]
-    mods = list(e.rule.modulators)
-    params = [p for p in e.rule.params if p not in consts]
-    inputs = start + ["W0", "s_pre", "s_post", "t"] + mods + params
-    wrt = set(inputs) - {"t"} | {a.target for a in prog.forward}
-    lines, has_bar = straight_adjoint(prog.forward, list(dict.fromkeys(final)), wrt)
-    # dead-code elimination: keep the contributions that reach an input's bar, and the forward values they read
-    live = {x for x in inputs if x != "t"}
-    kept = []
-    for b in reversed(lines):
-        if b.var in live:
-            kept.append(b)
-            live |= {sy.name.removesuffix("_bar") for sy in b.term.symbols() if sy.name.endswith("_bar")}
-    lines = kept[::-1]
-    has_bar = {b.var for b in lines} | set(final)
-    need_fwd = {sy.name for b in lines for sy in b.term.symbols()} | {b.var for b in lines}
-    # outputs the backward reads are saved (they are the next step's inputs anyway: no extra memory)
-    saved_outputs = [f for f in dict.fromkeys(final) if f in need_fwd and f not in inputs]
-    need_fwd -= set(saved_outputs)
-    recompute = []
-    for a in reversed(prog.forward):
-        if a.target in need_fwd:
-            recompute.append(a)
-            need_fwd |= {sy.name for sy in a.expr.symbols()}
-    recompute = recompute[::-1]
     adjoint = []
     from snnspec.expr.nodes import Unary
 
@@ -484,27 +460,9 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         else:
             grads_plain.append("None")
     # the forward step as C for the CPU (native.py): scopes of every input over (b, i, j)
-    scopes = {v: native.SCOPE_INDEX[e.rule.state[v.removesuffix("__0")].scope] for v in start[:-1]}
-    scopes.update({"dW__0": "bij", "W0": "ij", "s_pre": "bi", "s_post": "bj", "t": "b"})
-    scopes.update({m: native.SCOPE_INDEX[idx] for m, idx in e.rule.modulators.items()})
-    scopes.update({p: native.PARAM_INDEX[e.rule_params[p].scope] for p in params})
+    scopes = adj.index
     rname = f"rule_{variant or e.rule.name}"
-    seeds = [f for f in final if f in live]
-    grad_inputs = [x for x in inputs if x in has_bar and x != "t"]
-    # a gradient that is one seed passed straight through (dW__0's = dW__1's): handed back, not copied. Only for
-    # a final nothing in the step reads: otherwise its bar is the seed plus what the step adds to it
-    from snnspec.expr.nodes import Sym as _Sym
-
-    passthrough = {}
-    read_in_step = {b.var for b in lines}
-    for x in grad_inputs:
-        terms = [b.term for b in lines if b.var == x]
-        if (len(terms) == 1 and isinstance(terms[0], _Sym) and terms[0].name.endswith("_bar")
-                and terms[0].name[:-4] in final and terms[0].name[:-4] in live and x not in final
-                and terms[0].name[:-4] not in read_in_step
-                and scopes.get(x) == scopes.get(start[final.index(terms[0].name[:-4])])):
-            passthrough[x] = final.index(terms[0].name[:-4])
-    grad_inputs = [x for x in grad_inputs if x not in passthrough]
+    seeds, grad_inputs, passthrough = adj.seeds, adj.grad_inputs, adj.passthrough
     bwd_src = native.rule_backward_source(rname, prog, inputs, scopes, saved_outputs, recompute, lines, seeds, grad_inputs)
     native_src = native.rule_source(native.rule_forward_source(rname, prog, inputs, scopes, final))
     if native_src is not None and bwd_src is not None:
