@@ -283,6 +283,7 @@ def adapt_test(
     seed: Annotated[int, typer.Option("--seed", help="the robots' seed (held out from training)")] = 12345,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="where adapt_test.json and the PNG figures go (default: RUN/adapt_test, else adapt_test/)")] = None,
     threads: Annotated[int, typer.Option("--threads", min=1, metavar="N", help="torch threads")] = 2,
+    frozen: Annotated[bool, typer.Option("--frozen", help="also run every plastic contender with its plasticity off (dW held at 0 after every control step): the ablation that says whether the plasticity does the adapting")] = False,
 ) -> None:
     """Step a motor parameter mid-episode and compare how the policies recover.
 
@@ -319,19 +320,22 @@ def adapt_test(
         loaded = []
         for label, folder in pairs:
             try:
-                loaded.append((label, folder, policy_io.load(folder)))
+                pol = policy_io.load(folder)
             except policy_io.PolicyError as exc:
                 _fail(f"error: {exc}")
+            loaded.append((label, folder, pol, False))
+            if frozen and at.plastic_layer(pol) is not None:
+                loaded.append((f"{label}, dW=0", folder, pol, True))
         target = out or ((run_dir / "adapt_test") if run_dir is not None else Path("adapt_test"))
         traces, report = [], {"robots": robots, "seconds": seconds, "step_at": step_at, "seed": seed, "results": []}
         for sc in scenario or list(at.SCENARIOS):
             typer.echo(f"\n{at.SCENARIOS[sc][3]} at t = {step_at:g} s ({robots} robots, {seconds:g}-s episodes, command 0.5 m/s)")
             typer.echo(f"{'contender':<22} {'vx before':>9} {'first 2s':>9} {'last 5s':>9}   {'track before':>12} {'first 2s':>9} {'last 5s':>9}  falls")
-            for label, folder, pol in loaded:
-                tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed)
+            for label, folder, pol, held in loaded:
+                tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed, frozen=held)
                 traces.append(tr)
                 s = tr.summary(seconds)
-                report["results"].append({"contender": label, "policy": str(folder), "scenario": sc, **s})
+                report["results"].append({"contender": label, "policy": str(folder), "scenario": sc, "frozen": held, **s})
                 typer.echo(f"{label:<22} {s['vx_before']:>9.3f} {s['vx_after_2s']:>9.3f} {s['vx_last_5s']:>9.3f}   "
                            f"{s['tracking_before']:>12.3f} {s['tracking_after_2s']:>9.3f} {s['tracking_last_5s']:>9.3f}  {s['falls']:>5}")
         written = at.figures(traces, target, seconds)

@@ -96,7 +96,10 @@ def plastic_layer(policy: Any) -> tuple[str, str, str, list[tuple[str, int, int]
 
 @torch.no_grad()
 def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: float = 20.0, step_at: float = 10.0,
-        seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0) -> Trace:
+        seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0,
+        frozen: bool = False) -> Trace:
+    """One contender in one scenario. ``frozen`` holds the plastic deviation dW at 0 after every control step
+    (the rule's traces still run): the same policy with its plasticity switched off, for an ablation."""
     from snnspec.sim.config import EnvConfig
     from snnspec.sim.env import QuadrupedEnv
     from snnspec.train.walk_test import eval_config, trunk_velocity
@@ -132,6 +135,8 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
             h = env.history.to(dev) if hist else None
             probes = (layer[1],) if layer else ()
             action, state, seen = policy.probe(obs.to(dev), priv.to(dev), state, probes, h)
+            if frozen and layer is not None:
+                state = {**state, f"{layer[0]}__dW": torch.zeros_like(state[f"{layer[0]}__dW"])}
             if layer is not None:
                 mods.append(policy.module(layer[2], policy._inputs(obs, priv, h)).mean(0).cpu().numpy())
                 dw = state.get(f"{layer[0]}__dW")

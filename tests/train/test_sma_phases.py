@@ -104,14 +104,15 @@ def test_adapt_test_compares_policies_across_a_mid_episode_step(run: Path, tmp_p
     out = tmp_path / "adapt"
     r = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", f"non-adaptive={run / 'pretrain' / 'policy'}",
                         "--policy", f"SMA={run / 'sma' / 'policy'}", "--scenario", "kp", "--robots", "2",
-                        "--seconds", "10", "--step-at", "5", "--threads", "1", "--out", str(out)],
+                        "--seconds", "10", "--step-at", "5", "--threads", "1", "--frozen", "--out", str(out)],
                        capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "Kp 20 -> 12.5 at t = 5 s" in r.stdout and "non-adaptive" in r.stdout
     report = json.loads((out / "adapt_test.json").read_text())
     res = {x["contender"]: x for x in report["results"]}
-    assert set(res) == {"non-adaptive", "SMA"} and "dW_norm_last_5s" in res["SMA"] and "dW_norm_last_5s" not in res["non-adaptive"]
-    assert res["SMA"]["dW_norm_last_5s"] > 0
+    # --frozen adds the plastic contender with its plasticity off, and only that one
+    assert set(res) == {"non-adaptive", "SMA", "SMA, dW=0"} and "dW_norm_last_5s" in res["SMA"] and "dW_norm_last_5s" not in res["non-adaptive"]
+    assert res["SMA"]["dW_norm_last_5s"] > 0 and res["SMA, dW=0"]["dW_norm_last_5s"] == 0 and res["SMA, dW=0"]["frozen"]
     assert (out / "velocity_kp.png").stat().st_size > 1000 and (out / "plastic_sma_kp.png").stat().st_size > 1000
     bad = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", "x=/nonexistent"],
                          capture_output=True, text=True, timeout=60, cwd=ROOT)
