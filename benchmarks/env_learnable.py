@@ -34,9 +34,10 @@ from snnspec.sim.observations import quat_rotate_inverse
 from snnspec.sim.rsl_rl_env import RslRlVecEnv
 
 
-def train_cfg(init_std: float = 1.0, schedule: str = "adaptive") -> dict:
+def train_cfg(init_std: float = 1.0, schedule: str = "adaptive", ppo: list[str] | None = None) -> dict:
+    """rsl_rl's runner config (legged_gym's A1 PPO); ``ppo``: ``key=value`` overrides of the algorithm section."""
     mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": True}
-    return {
+    cfg = {
         "num_steps_per_env": 24,
         "save_interval": 10**9,
         "obs_groups": dict(RslRlVecEnv.OBS_GROUPS),
@@ -53,6 +54,12 @@ def train_cfg(init_std: float = 1.0, schedule: str = "adaptive") -> dict:
         "multi_gpu": None,
         "check_for_nan": True,
     }
+    for item in ppo or []:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in cfg["algorithm"]:
+            raise SystemExit(f"--ppo {item}: expected KEY=VALUE with KEY one of {', '.join(sorted(cfg['algorithm']))}")
+        cfg["algorithm"][key] = yaml.safe_load(raw)
+    return cfg
 
 
 def env_config(overrides: list[str]) -> EnvConfig:
@@ -185,6 +192,8 @@ def main() -> None:
     ap.add_argument("--init-std", type=float, default=1.0, help="initial action noise std (legged_gym: 1.0)")
     ap.add_argument("--schedule", choices=("adaptive", "fixed"), default="adaptive",
                     help="learning rate: adaptive to KL 0.01 (legged_gym) or fixed at 1e-3")
+    ap.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a PPO setting, e.g. --ppo num_mini_batches=8 --ppo learning_rate=5e-4")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
     ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
@@ -204,7 +213,7 @@ def main() -> None:
         probe(args.probe, cfg, args.eval_seed)
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
-    runner = OnPolicyRunner(venv, train_cfg(args.init_std, args.schedule), log_dir=None, device="cpu")
+    runner = OnPolicyRunner(venv, train_cfg(args.init_std, args.schedule, args.ppo), log_dir=None, device="cpu")
     done_before = 0
     if args.resume:
         runner.load(str(args.resume))
@@ -258,7 +267,7 @@ def main() -> None:
         "env_s_per_iteration": round(float(np.median(collect_s)), 3),
         "rest_s_per_iteration": round(float(np.median(update_s)), 3),
         "curve": [[r["samples"], round(r["vx"], 3), r["falls"]] for r in curve],
-        "num_envs": args.num_envs, "overrides": args.overrides,
+        "num_envs": args.num_envs, "overrides": args.overrides, "schedule": args.schedule, "ppo": args.ppo,
     }))
     venv.close()
 
