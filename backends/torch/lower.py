@@ -602,9 +602,9 @@ def partition(ir: IR, batched: bool = True) -> tuple[list[Task], list[Task], lis
 @dataclass
 class _Net:
     ir: IR
-    lines_before: list[str] = field(default_factory=list)
-    lines_after: list[str] = field(default_factory=list)
-    body: list[str] = field(default_factory=list)
+    lines_before: list[dict[str, Any]] = field(default_factory=list)  # task records (templates/tasks.py.j2)
+    lines_after: list[dict[str, Any]] = field(default_factory=list)
+    body: list[dict[str, Any]] = field(default_factory=list)
     carry: list[str] = field(default_factory=list)  # state keys carried through the group
     win: list[str] = field(default_factory=list)  # window tensors the group reads
     group_outs: list[str] = field(default_factory=list)  # nodes whose per-step values leave the group
@@ -664,7 +664,7 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
             net.win.append(w)
         return f"w_{_ident(w)}[k]"
 
-    def module_line(name: str, batched: bool) -> str:
+    def module_task(name: str, batched: bool) -> dict[str, Any]:
         m = ir.node(name)
         if m.module == "constant":
             like = 'tw.unsqueeze(-1)' if batched else "t.unsqueeze(-1)"
@@ -675,10 +675,8 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
                 srcs = [window_of(m.sources[0], flat=False) if batched else local_of(m.sources[0], flat=False)]
             inner = srcs[0] if len(srcs) == 1 else f"torch.cat([{', '.join(srcs)}], -1)"
             expr = f'self.mods["{name}"]({inner})'
-        target = f"O_{name}" if batched else f"o_{name}"
-        if not batched or name in essential:
-            return f"{target} = {expr}"
-        return f'{target} = {expr} if "{name}" in need else None'
+        return {"kind": "module", "name": name, "module": m.module, "target": f"O_{name}" if batched else f"o_{name}",
+                "expr": expr, "lazy": batched and name not in essential}
 
     def current_terms(pop: PopulationNode, batched: bool) -> list[str]:
         terms = []
@@ -703,41 +701,20 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     _, rule_variant = lowered.variant_names(
         (e.name, e.rule.name, (e.rule.name, tuple(sorted(low.rule_constants[e.name].items())))) for e in projs if e.rule is not None)
 
-    def pop_call(pop: PopulationNode, current: str, batched: bool) -> list[str]:
-        model = pop_variant[pop.name]
+    def pop_task(pop: PopulationNode, batched: bool) -> dict[str, Any]:
         consts = constants_of(pop)
-        params = ", ".join(f'P["{pop.name}__{p}"]' for p in pop.model.params if p not in consts)
-        state = [f"{pop.name}__{v}" for v in pop.model.state]
         changed = stateless_changed(pop.model, consts) if batched else None
-        if changed is not None:
-            # no equation reads the state at the start of the step: the step itself, over the whole window
-            st_in = ", ".join(f'st["{s}"]' for s in state)
-            finals = ", ".join(f"F_{s}" for s in state)
-            lines = [f'Y_{pop.name}, {finals} = neuron_{model}_step({current}, tw.unsqueeze(-1), *self.sg("{pop.model.name}"), '
-                     f'{st_in}{", " if params else ""}{params})  # stateless: all steps at once']
-            lines += [f'st["{s}"] = F_{s}[-1]' for s, v in zip(state, pop.model.state) if v in changed]
-            return lines
-        if batched:
-            st_in = ", ".join(f'st["{s}"]' for s in state)
-            outs = ", ".join(f'st["{s}"]' for s in state)
-            return [f'Y_{pop.name}, {outs} = neuron_{model}_window.apply({current}, tw, self.sg("{pop.model.name}"), {st_in}{", " if params else ""}{params})']
-        outs = ", ".join(state)
-        return [f'y_{pop.name}, {outs} = neuron_{model}_step({current}, t.unsqueeze(-1), *self.sg("{pop.model.name}"), {", ".join(state)}{", " if params else ""}{params})']
+        return {"kind": "population", "name": pop.name, "model": pop.model.name, "size": pop.size,
+                "variant": pop_variant[pop.name], "terms": current_terms(pop, batched),
+                "mode": "step" if not batched else "window" if changed is None else "stateless",
+                "state": [f"{pop.name}__{v}" for v in pop.model.state],
+                "changed": [f"{pop.name}__{v}" for v in pop.model.state if changed and v in changed],
+                "params": [f'P["{pop.name}__{p}"]' for p in pop.model.params if p not in consts]}
 
-    def batched_task(task: str, out: list[str]) -> None:
-        kind, name = task
-        if kind == "module":
-            out.append(f"# module {name} ({ir.node(name).module}), over the whole window")
-            out.append(module_line(name, batched=True))
-            return
-        pop = pops[name]
-        out.append(f"# population {name}: {pop.model.name} x {pop.size}, time-batched")
-        terms = current_terms(pop, batched=True)
-        out.append(f"I_{name} = " + " + ".join(terms))
-        out.extend(pop_call(pop, f"I_{name}", batched=True))
+    def batched_task(task: Task) -> dict[str, Any]:
+        return module_task(task.name, batched=True) if task.kind == "module" else pop_task(pops[task.name], batched=True)
 
-    for task in before:
-        batched_task(task, net.lines_before)
+    net.lines_before = [batched_task(task) for task in before]
 
     # the stepped group
     if group:
@@ -745,21 +722,15 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
         for task in group:
             kind, name = task
             if kind == "module":
-                body.append(f"# module {name}")
-                body.append(module_line(name, batched=False))
+                body.append(module_task(name, batched=False))
             elif kind == "population":
                 pop = pops[name]
-                body.append(f"# population {name}: {pop.model.name} x {pop.size}")
-                terms = current_terms(pop, batched=False)
-                body.append(f"I_{name} = " + " + ".join(terms))
-                body.extend(pop_call(pop, f"I_{name}", batched=False))
+                body.append(pop_task(pop, batched=False))
                 for v in pop.model.state:
                     net.carry.append(f"{name}__{v}")
             else:
                 e = next(x for x in projs if x.name == name)
                 assert e.rule is not None
-                body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
-                args = [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
                 src = f"{e.name}__delay" if e.delay else local_of(e.source)  # what reached the synapse this step
                 kw = [f'W0=P["{e.name}__W"]', f"s_pre={src}.unsqueeze(-1)", f"s_post=y_{e.target}.unsqueeze(-2)", "t=t.view(-1, 1, 1)"]
                 for m, index in e.rule.modulators.items():
@@ -771,21 +742,19 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
                     kw.append(f"{mangle(m)}={shaped}")
                 kw += [f'{mangle(p)}=P["{e.name}__{p}"]' for p in e.rule.params if p not in rule_constants(e)]
                 outs = [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
-                body.append(f"{', '.join(outs)} = rule_{rule_variant[e.name]}({', '.join(args)}, {', '.join(kw)})")
-                if e.density < 1.0:  # pruned synapses stay at zero
-                    body.append(f"{e.name}__dW = {e.name}__dW * self.{e.name}__W__mask")
-                net.carry += [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
+                body.append({"kind": "plasticity", "name": e.name, "rule": e.rule.name, "variant": rule_variant[e.name],
+                             "state": outs, "kw": kw, "masked": e.density < 1.0})
+                net.carry += outs
         for e in projs:
             if e.delay:
-                body.append(f"{e.name}__delay = {local_of(e.source)}")
+                body.append({"kind": "delay", "name": e.name, "source": local_of(e.source)})
                 net.carry.append(f"{e.name}__delay")
         net.carry = list(dict.fromkeys(net.carry))
         # per-step values needed after the group
         later = {s for task in after for s in _task_sources(ir, task)} | {o["node"] for o in g.graph["outputs"].values()}
         # every population's per-step output leaves the group (outputs, later tasks, or probes of hidden spikes)
         net.group_outs = [n for n in in_group if n in later or ir.node(n).kind == "population"]
-    for task in after:
-        batched_task(task, net.lines_after)
+    net.lines_after = [batched_task(task) for task in after]
 
     outputs = {name: window_of(o["node"]) for name, o in g.graph["outputs"].items()}
     probes = {p.name: window_of(p.name) for p in pops.values()}  # run(outputs=("h1",)): a population's output
