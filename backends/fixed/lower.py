@@ -791,10 +791,9 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         site_base += rules[key]["sites"] + 1000
 
     # the step, in schedule order
-    body: list[str] = []
+    body: list[dict[str, Any]] = []  # task records, printed by templates/tasks.py.j2
     pr = FixedPrinter({}, prof, "network", [])
     pr.site_base = 10**6
-    later_delay: list[str] = []
 
     def local(node: str) -> str:
         kind = ir.node(node).kind
@@ -809,11 +808,12 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
             return local(node)
         return f"q_{node}"
 
+    def quantisation(f: Fmt) -> dict[str, Any]:
+        return {"frac": f.frac, "lo": f.lo, "hi": f.hi, "overflow": f.overflow}
+
     for name in inputs:
-        body.append(f'x_{name} = X["{name}"]' + (".reshape(X[\"%s\"].shape[0], -1)" % name if inputs[name].history > 1 else ""))
-        if fixed and low.feeds(name):
-            f = out_fmt[name]
-            body.append(f'q_{name} = rt.quantise(x_{name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{name}", ST)')
+        body.append({"kind": "input", "name": name, "flatten": inputs[name].history > 1,
+                     "quantise": quantisation(out_fmt[name]) if fixed and low.feeds(name) else None})
     essential = low.essential
     for op in ir.schedule:
         if op["op"] == "module":
@@ -822,15 +822,11 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
             arg = srcs[0] if len(srcs) == 1 else f"{xp}.concatenate([{', '.join(srcs)}], -1)"
             if m.module == "constant":
                 arg = "x_like"
-            body.append(f"# module {m.name} ({m.module}), float on the host")
-            call = f'self.mods["{m.name}"]({arg})'
-            body.append(f"o_{m.name} = {call}" if m.name in essential else f'o_{m.name} = {call} if "{m.name}" in need else None')
-            if fixed and low.feeds(m.name):
-                f = out_fmt[m.name]
-                body.append(f'q_{m.name} = rt.quantise(o_{m.name}, {f.frac}, {f.lo}, {f.hi}, "{f.overflow}", "{m.name}", ST)')
+            body.append({"kind": "module", "name": m.name, "module": m.module, "call": f'self.mods["{m.name}"]({arg})',
+                         "lazy": m.name not in essential,
+                         "quantise": quantisation(out_fmt[m.name]) if fixed and low.feeds(m.name) else None})
         elif op["op"] == "population":
             p = pops[op["name"]]
-            body.append(f"# population {p.name}: {p.model.name} x {p.size}")
             terms: list[Val] = []
             fterms: list[str] = []
             for e in projs:
@@ -860,18 +856,15 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
                     a, b = pr.align(total, tv)
                     total = Val(f"{a.code} + {b.code}", a.frac, max(a.mag, b.mag) + 1, (True, True))
                 total = pr.rescale(total, cf.frac)
-                body.append(f'I_{p.name} = rt.fit({total.code}, {cf.lo}, {cf.hi}, "{cf.overflow}", "{p.name}.{p.model.input}", ST)')
+                current = f'rt.fit({total.code}, {cf.lo}, {cf.hi}, "{cf.overflow}", "{p.name}.{p.model.input}", ST)'
             else:
-                body.append(f"I_{p.name} = " + (" + ".join(fterms) or "0.0"))
-            params = "".join(f', P["{p.name}__{q}"]' for q in p.model.params if q in pop_pfmts[p.name])
-            states = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
-            outs = ", ".join(f'st["{p.name}__{v}"]' for v in p.model.state)
-            body.append(f'y_{p.name}, {outs} = neuron_{pop_variant[p.name]}(I_{p.name}, t2, rng, ST, "{p.name}", {states}{params})')
-            body.append(f'if REC is not None:\n    REC["{p.name}"] = y_{p.name}')
+                current = " + ".join(fterms) or "0.0"
+            body.append({"kind": "population", "name": p.name, "model": p.model.name, "size": p.size, "current": current,
+                         "variant": pop_variant[p.name], "state": [f'st["{p.name}__{v}"]' for v in p.model.state],
+                         "params": [f'P["{p.name}__{q}"]' for q in p.model.params if q in pop_pfmts[p.name]]})
         elif op["op"] == "plasticity":
             e = next(x for x in projs if x.name == op["projection"])
             assert e.rule is not None
-            body.append(f"# plasticity of {e.name}: rule {e.rule.name}")
             pre = f'st["{e.name}__delay"]' if e.delay else quantised(e.source)  # delayed: what reached the synapse
             kw = [f"s_pre={pre}[:, :, None]", f"s_post=y_{e.target}[:, None, :]"]
             for m, index in e.rule.modulators.items():
@@ -886,17 +879,11 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
                 kw.append(f"{mangle(m)}={shaped}")
             consts = constants_of(e.rule_params)
             kw += [f'{mangle(q)}=P["{e.name}__{q}"]' for q in e.rule.params if q not in consts]
-            args = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]']
-            outs = [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]']
             kw.append(f'W0=P["{e.name}__W"]')
-            body.append(f'{", ".join(outs)} = rule_{rule_variant[e.name]}({", ".join(args)}, {", ".join(kw)}, '
-                        f't=t3, tc=tc3, rng=rng, ST=ST, tag="{e.name}")')
-            if e.density < 1.0:
-                body.append(f'st["{e.name}__dW"] = st["{e.name}__dW"] * self.masks["{e.name}__W"]')
-    for e in projs:
-        if e.delay:
-            later_delay.append(f'st["{e.name}__delay"] = {quantised(e.source)}')
-    body += later_delay
+            body.append({"kind": "plasticity", "name": e.name, "rule": e.rule.name, "variant": rule_variant[e.name],
+                         "state": [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'], "kw": kw,
+                         "masked": e.density < 1.0})
+    body += [{"kind": "delay", "name": e.name, "source": quantised(e.source)} for e in projs if e.delay]
     outputs = {}
     for oname, o in g.graph["outputs"].items():
         node = o["node"]
