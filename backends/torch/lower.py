@@ -17,7 +17,8 @@ from typing import Any
 import networkx as nx
 
 from snnspec import lowered
-from snnspec.backends.torch import native
+from snnspec.backends.torch import native_source
+from snnspec.backends.torch.native import KINDS
 from snnspec.codegen import NeuronProgram, Printer, neuron_program, render, rule_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
@@ -219,7 +220,7 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
         param_grads.append((mangle(p), " + ".join(parts)))
     saved = sorted(n for n in saved_set if win(n) != "OUT")
-    # the same program as C for the CPU (native.py); it writes the bars that parameter gradients read per step,
+    # the same program as C for the CPU (native_source.py); it writes the bars that parameter gradients read per step,
     # and the partial derivatives those gradients need are formed over the window after it (torch)
     grad_code = " ".join(code for _, code in param_grads if code)
     param_partials = [d for d in partials if re.search(rf"\b{d['name']}\b", grad_code)]
@@ -227,8 +228,8 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
     if prog.out not in start:
         info = {"start": start, "rolling": rolling, "saved": saved, "out": prog.out, "strict": strict, "params": prog.params,
                 "kept": plan.kept_bars, "arg_def": arg_def.expr if fused is not None and arg_def is not None else None,
-                "kinds": sorted({native.KINDS[model.spike.surrogate], native.KINDS["smooth"]}) if model.spike else None}
-        source = native.window_source(f"neuron_{variant or model.name}", prog, info)
+                "kinds": sorted({KINDS[model.spike.surrogate], KINDS["smooth"]}) if model.spike else None}
+        source = native_source.window_source(f"neuron_{variant or model.name}", prog, info)
         native_kinds = info["kinds"] if source is not None and "switch (kind)" in source else None
     uses_t = any("t" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind != "spike")
     return {
@@ -459,12 +460,12 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
             grads_plain.append(f"rt.sum_to({pr.sym(x)}_bar, {pr.sym(x)}.shape)")
         else:
             grads_plain.append("None")
-    # the forward step as C for the CPU (native.py): scopes of every input over (b, i, j)
+    # the forward step as C for the CPU (native_source.py): scopes of every input over (b, i, j)
     scopes = adj.index
     rname = f"rule_{variant or e.rule.name}"
     seeds, grad_inputs, passthrough = adj.seeds, adj.grad_inputs, adj.passthrough
-    bwd_src = native.rule_backward_source(rname, prog, inputs, scopes, saved_outputs, recompute, lines, seeds, grad_inputs)
-    native_src = native.rule_source(native.rule_forward_source(rname, prog, inputs, scopes, final))
+    bwd_src = native_source.rule_backward_source(rname, prog, inputs, scopes, saved_outputs, recompute, lines, seeds, grad_inputs)
+    native_src = native_source.rule_source(native_source.rule_forward_source(rname, prog, inputs, scopes, final))
     if native_src is not None and bwd_src is not None:
         native_src += bwd_src
     native_bwd = None if native_src is None or bwd_src is None else {
@@ -819,7 +820,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     only populations and rules, a population's inputs come from outside the group (plastic or not, no delay) or
     from a population of the group (plastic or not, delayed or not), its model prints as C, every rule prints as C
     and reads its modulators from outside the group."""
-    from snnspec.backends.torch import native_group as ng
+    from snnspec.backends.torch import native_group_source as ng
 
     projs = ir.projections()
     if any(t.kind not in ("population", "plasticity") for t in group):
@@ -868,7 +869,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                 terms.append(f'{window_of(e.source)} @ P["{e.name}__W"]' + (f" + {b}" if b else ""))
         prog = ctx["program"]
         params = [(q, pop.size if pop.params[q].scope == "neuron" else 1) for q in prog.params]
-        kind = native.KINDS[pop.model.spike.surrogate] if pop.model.spike else native.KINDS["fast_sigmoid"]
+        kind = KINDS[pop.model.spike.surrogate] if pop.model.spike else KINDS["fast_sigmoid"]
         gpops.append(ng.GroupPop(name, pop.size, prog, ctx["native_info"], params, kind))
         iext.append(" + ".join((terms or [f"tw.new_zeros((T, tw.shape[1], {pop.size}))"]) + biases))
         qparams.append([f'P["{name}__{q}"]' for q, _ in params])

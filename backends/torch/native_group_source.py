@@ -1,0 +1,713 @@
+"""The C source of the stepped group's kernel (see ``native_group.py`` for what it does and how it runs).
+
+``group_source`` prints, from the group's populations (``GroupPop``), plastic projections (``GroupRule``) and
+in-group dense projections (``GroupDense``), one C translation unit: the forward over a batch row's window, the
+backward by replay or checkpointed segments, and the reversed backward where every rule's synapse states
+invert. Each step is printed from the same SSA programs and adjoint plans as the other kernels
+(``native_source.neuron_step_lines`` / ``neuron_adjoint_lines``, ``rule_forward_nest`` / ``rule_backward_nest``).
+``frame_size`` and ``small_size`` give the row frame's layout that the runtime allocates. Printing only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from snnspec.backends.torch import native_source
+from snnspec.backends.torch.native_source import CPrinter, _names
+from snnspec.spec import scopes
+
+
+RULE_ROW = {k: scopes.flat_index(k) for k in scopes.RULE_SCOPES}  # i, j, i * Q + j, 0
+
+
+@dataclass
+class GroupPop:
+    """A population stepped in the group: ``N`` neurons, its neuron program and native info (lower.neuron_context)."""
+
+    name: str
+    N: int
+    prog: Any
+    info: dict[str, Any]
+    params: list[tuple[str, int]]  # unmangled parameter name, element count (1 or N)
+    kind: int  # the model's surrogate kind
+
+
+@dataclass
+class GroupRule:
+    """A plastic projection in the group: its rule program and adjoint (lower.rule_context's native pieces)."""
+
+    name: str
+    P: int
+    Q: int
+    pop: int  # index of the target population
+    src: int  # window of the presynaptic spikes
+    prog: Any
+    inputs: list[str]
+    scopes: dict[str, str]
+    finals: list[str]
+    saved_outputs: list[str]
+    recompute: list[Any]
+    adjoint: list[Any]
+    seeds: list[str]
+    grads: list[str]
+    passthrough: list[str]  # starts whose bar is their final's, unchanged
+    state_scopes: list[str]  # per start (rule states, then dW): pre | post | synapse | projection
+    mods: dict[str, tuple[int, int, str]] = field(default_factory=dict)  # input -> (window, offset, index)
+    params: list[tuple[str, str]] = field(default_factory=list)  # input -> scope ("", i, j, ij); W0 first
+    src_pop: int | None = None  # the presynaptic population when it is in the group (then ``src`` is unused)
+    src_delay: int | None = None  # with a delay: the group's delay entry (a GroupDense marked plastic) it reads
+    inverse: Any = None  # the step run backwards (snnspec.expr.invert.Inverse) where every synapse state allows it
+
+
+@dataclass
+class GroupDense:
+    """A non-plastic projection between two populations of the group: ``W [pre, post]`` shared by the batch,
+    from the source's output at this step, or through a one-step ``delay`` state (the source's previous output)."""
+
+    name: str
+    target: int
+    source: int
+    delay: bool
+    plastic: bool = False  # the delay state of a delayed plastic projection (its current is the rule's)
+
+
+def _size(scope: str, P: int, Q: int) -> int:
+    return scopes.size(scope, P, Q)
+
+
+def _param_size(sc: str, P: int, Q: int) -> int:
+    return scopes.size(scopes.of_axes("i" in sc, "j" in sc), P, Q)
+
+
+def _param_index(sc: str) -> str:
+    return scopes.flat_index(scopes.of_axes("i" in sc, "j" in sc))
+
+
+def frame_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDense] | None = None) -> int:
+    """Elements of one row's state frame: every population state, every rule state and dW, every delay state."""
+    return (sum(p.N * len(p.prog.state) for p in pops)
+            + sum(_size(sc, r.P, r.Q) for r in rules for sc in r.state_scopes)
+            + sum(pops[d.source].N for d in dense or [] if d.delay))
+
+
+def reversible(rules: list[GroupRule]) -> bool:
+    """Whether the group's backward can run its steps in reverse: it has rules, and each inverts."""
+    return bool(rules) and all(r.inverse is not None for r in rules)
+
+
+def has_reversed(source: str, name: str) -> bool:
+    """Whether ``group_source``'s text has the reversed backward (its rules invert and their inverses print)."""
+    return f"void {name}_bwdr_f32(" in source
+
+
+def small_size(pops: list[GroupPop], rules: list[GroupRule], dense: list[GroupDense] | None = None) -> int:
+    """Elements of the frame that are not per synapse (what a reversible group's forward saves per step)."""
+    return frame_size(pops, rules, dense) - sum(r.P * r.Q for r in rules for sc in r.state_scopes if sc == "synapse")
+
+
+def group_source(name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int],
+                 dense: list[GroupDense] | None = None) -> str | None:
+    """C of ``<name>_fwd_<f32|f64>``, ``<name>_bwd_<f32|f64>`` and, where the rules invert, ``<name>_bwdr_<f32|f64>``;
+    None where a printer does not know something.
+
+    Pointer order (``layout`` documents it for the caller): tw; per population Iext; per window its tensor; per
+    population its parameters; per rule W0 and its parameters; the start states (populations', then rules');
+    forward outputs: per population OUT, the total current ITOT, the final states, then ``cp`` (the checkpoints
+    for the replaying backward, ``[B, ⌈T/K⌉, frame]``, or null) and ``nf`` (the frame's small part before each
+    step for the reversed one, ``[B, T, small]``, or null). The backward takes the same inputs, OUT, ITOT and
+    ``cp`` (null: recompute them) — the reversed one ``nf`` and the final states instead — then the incoming bars
+    (per population g_OUT, then per final state; null for zero), then the gradients: per population Iext, per
+    window, per population its parameters, per rule W0 and its parameters, per start state."""
+    try:
+        return _Printer(name, pops, rules, widths, dense or []).source()
+    except KeyError:
+        return None
+
+
+class _Printer:
+    def __init__(self, name: str, pops: list[GroupPop], rules: list[GroupRule], widths: list[int],
+                 dense: list[GroupDense]) -> None:
+        self.name, self.pops, self.rules, self.widths, self.dense = name, pops, rules, widths, dense
+        # the row's state frame: per population its states, per rule its states (dW last)
+        self.off: dict[tuple[str, int, int], int] = {}
+        n = 0
+        for p, pop in enumerate(pops):
+            for s, _ in enumerate(pop.prog.state):
+                self.off[("p", p, s)] = n
+                n += pop.N
+        for r, rule in enumerate(rules):
+            for s, sc in enumerate(rule.state_scopes):
+                self.off[("r", r, s)] = n
+                n += _size(sc, rule.P, rule.Q)
+        for d, dn in enumerate(dense):  # delay states: the source's output of the step before
+            if dn.delay:
+                self.off[("d", d, 0)] = n
+                n += pops[dn.source].N
+        self.frame = n
+        self.eidx = {key: e for e, key in enumerate(self.off)}  # entry number (the step's pointer arrays)
+        # reversible: every rule's synapse states invertible; the forward then saves the rest of the frame per step
+        self.reversible = reversible(rules)
+        self.small = [(key, off) for key, off in self.off.items()
+                      if not (key[0] == "r" and rules[key[1]].state_scopes[key[2]] == "synapse")]
+        self.small_size = sum(self._entry_size(key) for key, _ in self.small)
+
+    # -- pointers -----------------------------------------------------------------------------------
+    def _inputs(self) -> list[str]:
+        f = ["tw"] + [f"iext{p}" for p in range(len(self.pops))] + [f"win{w}" for w in range(len(self.widths))]
+        for p, pop in enumerate(self.pops):
+            f += [f"q{p}_{q}" for q in range(len(pop.params))]
+        for r, rule in enumerate(self.rules):
+            f += [f"rp{r}_{q}" for q in range(len(rule.params))]
+        f += [f"dw{d}" for d in range(len(self.dense))]
+        f += [f"s{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"sr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"sd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
+        return f
+
+    def _fields_fwd(self) -> list[str]:
+        f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
+        f += [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"fd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
+        return f + ["cp", "nf"]
+
+    def _finals(self) -> list[str]:
+        f = [f"f{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"fr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        return f + [f"fd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
+
+    def _fields_bwdr(self) -> list[str]:
+        """The reversed backward's pointers: the backward's, with the saved small frames ``nf`` and the final
+        states in place of ``cp``."""
+        f = self._fields_bwd()
+        k = f.index("cp")
+        return f[:k] + ["nf"] + self._finals() + f[k + 1:]
+
+    def _fields_bwd(self) -> list[str]:
+        f = self._inputs() + [f"out{p}" for p in range(len(self.pops))] + [f"itot{p}" for p in range(len(self.pops))]
+        f += ["cp"] + [f"gout{p}" for p in range(len(self.pops))]
+        f += [f"gf{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"gfr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"gfd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
+        f += [f"giext{p}" for p in range(len(self.pops))] + [f"gwin{w}" for w in range(len(self.widths))]
+        f += [f"gq{p}_{q}" for p, pop in enumerate(self.pops) for q in range(len(pop.params))]
+        f += [f"grp{r}_{q}" for r, rule in enumerate(self.rules) for q in range(len(rule.params))]
+        f += [f"gs{p}_{s}" for p, pop in enumerate(self.pops) for s in range(len(pop.prog.state))]
+        f += [f"gsr{r}_{s}" for r, rule in enumerate(self.rules) for s in range(len(rule.state_scopes))]
+        f += [f"gsd{d}_0" for d, dn in enumerate(self.dense) if dn.delay]
+        return f
+
+    # -- one step forward ---------------------------------------------------------------------------
+    def _pop_forward(self, p: int) -> list[str]:
+        pop = self.pops[p]
+        prog, info = pop.prog, pop.info
+        pr = CPrinter(_names(prog, info["params"]))
+        row = f"(k * c->B + b) * {pop.N}"
+        L = ["{", f"    const int kind = c->kind[{p}]; const REAL_T slope = (REAL_T)c->slope[{p}]; (void)kind; (void)slope;",
+             f"    REAL_T *restrict Ic = t->I{p};", f"    const REAL_T *restrict iext = c->iext{p} + {row};",
+             f"    for (int64_t n = 0; n < {pop.N}; n++) Ic[n] = iext[n];"]
+        for r, rule in enumerate(self.rules):
+            if rule.pop != p:
+                continue
+            L += [f"    {{ /* s_pre . dW of {rule.name} */",
+                  f"        const REAL_T *restrict s = {self._pre(rule, forward=True)};",
+                  f"        const REAL_T *restrict dW = EI{self.eidx[('r', r, len(rule.state_scopes) - 1)]};",
+                  f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
+                  "            const REAL_T si = s[i];",
+                  "            if (si == 0) continue;",
+                  f"            const REAL_T *restrict row = dW + i * {rule.Q};",
+                  f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
+                  "            #pragma omp simd",
+                  f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'};",
+                  "        }", "    }"]
+        for d, dn in enumerate(self.dense):  # s . W of a projection from a population of the group
+            if dn.target != p or dn.plastic:
+                continue
+            src = f"EI{self.eidx[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}"
+            L += [f"    {{ /* {'the delayed ' if dn.delay else ''}{dn.name} */", f"        const REAL_T *restrict s = {src};",
+                  f"        for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
+                  "            const REAL_T si = s[i];", "            if (si == 0) continue;",
+                  f"            const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "            #pragma omp simd",
+                  f"            for (int64_t j = 0; j < {pop.N}; j++) Ic[j] += si * row[j];", "        }", "    }"]
+        L += [f"    const REAL_T *restrict R{s} = EI{self.eidx[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    REAL_T *restrict O{s} = EO{self.eidx[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
+        L += [f"        const REAL_T {prog.start[v]} = R{s}[n];" for s, v in enumerate(prog.state)]
+        L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
+        L += ["        const REAL_T I_in = Ic[n]; const REAL_T t_now = tnow; (void)t_now;"]
+        L += ["        " + ln for ln in native_source.neuron_step_lines(prog, info, pr)]
+        L += [f"        t->Y{p}[n] = {pr.sym(prog.out)};"]
+        L += [f"        if (save) {{ c->out{p}[{row} + n] = {pr.sym(prog.out)}; c->itot{p}[{row} + n] = I_in; }}"]
+        L += [f"        O{s}[n] = {pr.sym(prog.final[v])};" for s, v in enumerate(prog.state)]
+        L += ["    }", "}"]
+        return L
+
+    def _rule_forward(self, r: int) -> list[str]:
+        rule = self.rules[r]
+        n_start = len(rule.state_scopes)
+
+        def state_ref(io: str, k: int) -> str:  # EI<e> / EO<e>: the entry's row before / after the step
+            return f"{io}{self.eidx[('r', r, k)]}[{RULE_ROW[rule.state_scopes[k]]}]"
+
+        def load(k: int, x: str, sc: Any) -> str:
+            return self._rule_input(r, k, x, lambda k: state_ref("EI", k))
+
+        nest = native_source.rule_forward_nest(rule.prog, rule.inputs, rule.scopes, rule.finals, load,
+                                        lambda k, f, sc: state_ref("EO", k))
+        if nest is None:
+            raise KeyError(rule.name)
+        lines, jvals = nest
+        assert len(rule.finals) == n_start
+        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
+        L += [f"    REAL_T *S_{v} = t->r{r}f_{v};" for v in jvals]
+        L += ["    " + ln for ln in lines] + ["}"]
+        self.arrays_f[r] = jvals
+        return L
+
+    def _rule_input(self, r: int, k: int, x: str, state_ref: Any) -> str:
+        """C expression of the rule's input ``x`` (position ``k``) at row b, step k."""
+        rule = self.rules[r]
+        n_start = len(rule.state_scopes)
+        if k < n_start:
+            return state_ref(k)
+        if x == "W0":
+            return f"c->rp{r}_0[i * Q + j]"
+        if x == "s_pre":
+            if rule.src_delay is not None:  # the source's output of the step before, in the delay entry
+                return f"EI{self.eidx[('d', rule.src_delay, 0)]}[i]"
+            if rule.src_pop is not None:
+                return f"t->Y{rule.src_pop}[i]"
+            return f"c->win{rule.src}[(k * c->B + b) * {self.widths[rule.src]} + i]"
+        if x == "s_post":
+            return f"t->Y{rule.pop}[j]"
+        if x == "t":
+            return "tnow"
+        if x in rule.mods:
+            w, lo, index = rule.mods[x]
+            return f"c->win{w}[(k * c->B + b) * {self.widths[w]} + {lo} + {RULE_ROW[index]}]"
+        q = next(q for q, (nm, _) in enumerate(rule.params) if nm == x)
+        return f"c->rp{r}_{q}[{_param_index(rule.params[q][1])}]"
+
+    # -- one step backward --------------------------------------------------------------------------
+    def _rule_backward(self, r: int) -> list[str]:
+        rule = self.rules[r]
+        n_start = len(rule.state_scopes)
+        start_of = {x: k for k, x in enumerate(rule.inputs[:n_start])}
+        final_of = {x: k for k, x in enumerate(rule.finals)}
+
+        def frame(base: str, k: int) -> str:
+            return f"{base}[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+
+        def load(x: str, sc: Any) -> str:
+            if x in start_of:
+                return frame("before", start_of[x])
+            if x in final_of and x not in rule.inputs:  # a saved output: the state after the step
+                return frame("after", final_of[x])
+            return self._spikes_at_k(r, x) or self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
+
+        def seed(x: str, sc: Any) -> str:
+            return frame("bar", final_of[x])
+
+        def store(x: str, sc: Any, v: str) -> str:
+            if x in start_of:
+                return f"{frame('bar', start_of[x])} = {v};"
+            if x == "s_pre":
+                return f"{self._pre_bar(r)}[i] += {v};"
+            if x == "s_post":
+                return f"t->YB{rule.pop}[j] += {v};"
+            if x in rule.mods:
+                w, lo, index = rule.mods[x]
+                return f"c->gwin{w}[(k * c->B + b) * {self.widths[w]} + {lo} + {RULE_ROW[index]}] += {v};"
+            raise KeyError(x)
+
+        nest = native_source.rule_backward_nest(rule.prog, rule.inputs, rule.scopes, rule.saved_outputs, rule.recompute,
+                                         rule.adjoint, rule.seeds, rule.grads, load, seed, store)
+        if nest is None:
+            raise KeyError(rule.name)
+        lines, arrays, pbars = nest
+        self.arrays_b[r] = arrays
+        self.pbars[r] = [(buf, var, _param_size(next(sc for nm, sc in rule.params if nm == var), rule.P, rule.Q),
+                          next(q for q, (nm, _) in enumerate(rule.params) if nm == var)) for buf, var, _ in pbars]
+        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
+        L += [f"    REAL_T *S_{v} = t->r{r}b_{v};" for v in arrays]
+        L += [f"    REAL_T *restrict {buf} = t->r{r}_{buf};" for buf, *_ in self.pbars[r]]
+        L += ["    " + ln for ln in lines]
+        # a start whose bar is neither computed nor its final's: zero (the frame still holds the final's)
+        for k, x in enumerate(rule.inputs[:n_start]):
+            if x not in rule.grads and x not in rule.passthrough:
+                size = _size(rule.state_scopes[k], rule.P, rule.Q)
+                L.append(f"    for (int64_t q = 0; q < {size}; q++) bar[{self.off[('r', r, k)]} + q] = 0;")
+        L += ["}"]
+        return L
+
+    def _rule_inverse(self, r: int) -> list[str]:
+        """The rule's step run backwards (``rule.inverse``): its synapse states before step k into ``before``
+        from ``after`` and the small frame of step k (already in ``before``)."""
+        rule = self.rules[r]
+        inv = rule.inverse
+        n_start = len(rule.state_scopes)
+        start_of = {x: k for k, x in enumerate(rule.inputs[:n_start])}
+        final_of = {x: k for k, x in enumerate(rule.finals)}
+
+        def frame(base: str, k: int) -> str:
+            return f"{base}[{self.off[('r', r, k)]} + {RULE_ROW[rule.state_scopes[k]]}]"
+
+        def load(k: int, x: str, sc: Any) -> str:
+            if x in final_of and x not in rule.inputs:  # an inverted state after the step
+                return frame("after", final_of[x])
+            if x in inv.unchanged:  # a synapse state the step leaves alone: as after it
+                return frame("after", start_of[x])
+            if x in start_of:  # a start that is not per synapse: the saved small frame
+                return frame("before", start_of[x])
+            return self._spikes_at_k(r, x) or self._rule_input(r, rule.inputs.index(x), x, lambda k: frame("before", k))
+
+        scopes = {x: rule.scopes[x] for x in inv.inputs if x in rule.scopes}
+        scopes.update({f: "bij" for f in inv.finals})
+        prog = type("InverseProgram", (), {"forward": inv.forward})
+        nest = native_source.rule_forward_nest(prog, inv.inputs, scopes, inv.targets, load,
+                                        lambda k, f, sc: frame("before", start_of[inv.starts[k]]))
+        if nest is None:
+            raise KeyError(rule.name)
+        lines, jvals = nest
+        self.arrays_i[r] = jvals
+        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
+        L += [f"    REAL_T *S_{v} = t->r{r}i_{v};" for v in jvals]
+        L += ["    " + ln for ln in lines]
+        for x in inv.unchanged:  # a synapse state the step does not write
+            off = self.off[("r", r, start_of[x])]
+            L.append(f"    memcpy(before + {off}, after + {off}, sizeof(REAL_T) * {rule.P * rule.Q});")
+        L += ["}"]
+        return L
+
+    def _pop_backward(self, p: int) -> list[str]:
+        pop = self.pops[p]
+        prog, info = pop.prog, pop.info
+        plan = prog.adjoint_plan
+        pr = CPrinter(_names(prog, info["params"]))
+        start = [prog.start[v] for v in prog.state]
+        row = f"(k * c->B + b) * {pop.N}"
+        L = ["{", f"    const int kind = c->kind[{p}]; const REAL_T slope = (REAL_T)c->slope[{p}]; (void)kind; (void)slope;",
+             f"    REAL_T *restrict IB = t->IB{p};"]
+        L += [f"    const REAL_T *restrict R{s} = before + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    REAL_T *restrict BR{s} = bar + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
+        L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
+        L += [f"        const REAL_T {v} = R{s}[n];" for s, v in enumerate(start)]
+        L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
+        L += [f"        const REAL_T I_in = c->itot{p}[{row} + n]; const REAL_T t_now = tnow; (void)t_now;"]
+        L += ["        " + ln for ln in native_source.neuron_step_lines(prog, info, pr)]
+        L += [f"        const REAL_T b_{v} = BR{s}[n]; (void)b_{v};" for s, v in enumerate(start)]
+        seed_code = {"g_out[k]": f"t->YB{p}[n]", **{f"b_{v}": f"b_{v}" for v in start}}
+        adj, new_b = native_source.neuron_adjoint_lines(prog, plan, start, pr, seed_code,
+                                                 lambda code: f"IB[n] = {code}; c->giext{p}[{row} + n] = IB[n];")
+        L += ["        " + ln for ln in adj]
+        for j, (q, size) in enumerate(pop.params):  # learnable parameters: their bars, summed per thread
+            for c_, d_, _ in plan.param_terms.get(q, []):
+                L.append(f"        t->LP{p}_{j}[{'0' if size == 1 else 'n'}] += {c_}_bar{'' if d_ is None else ' * ' + d_};")
+        L += [f"        BR{s}[n] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for s, v in enumerate(start)]
+        L += ["    }"]
+        for r, rule in enumerate(self.rules):  # the current s_pre . dW: bars of dW (at the step's start) and s_pre
+            if rule.pop != p:
+                continue
+            off = self.off[("r", r, len(rule.state_scopes) - 1)]
+            L += [f"    {{ /* s_pre . dW of {rule.name} */",
+                  f"        const REAL_T *restrict s = {self._pre(rule, forward=False)};",
+                  f"        const REAL_T *restrict dW = before + {off};", f"        REAL_T *restrict gdW = bar + {off};",
+                  f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
+                  f"            const REAL_T si = s[i]; const REAL_T *restrict row = dW + i * {rule.Q};",
+                  f"            REAL_T *restrict grow = gdW + i * {rule.Q};", "            REAL_T acc = 0;",
+                  f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
+                  "            #pragma omp simd reduction(+:acc)",
+                  f"            for (int64_t j = 0; j < {rule.Q}; j++) {{ acc += {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'} * IB[j]; grow[j] += si * IB[j]; }}",
+                  f"            {self._pre_bar(r)}[i] += acc;", "        }", "    }"]
+        for d, dn in enumerate(self.dense):  # s . W from the group: the source's bar (or its delay state's)
+            if dn.target != p or dn.plastic:
+                continue
+            dst = f"bar[{self.off[('d', d, 0)]} + i] =" if dn.delay else f"t->YB{dn.source}[i] +="
+            L += [f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
+                  f"        const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "        REAL_T acc = 0;",
+                  "        #pragma omp simd reduction(+:acc)",
+                  f"        for (int64_t j = 0; j < {pop.N}; j++) acc += row[j] * IB[j];", f"        {dst} acc;", "    }"]
+        L += ["}"]
+        return [ln.replace("SURRK_SFX(", f"surrp{p}_SFX(kind, ") for ln in L]
+
+    # -- the translation unit -----------------------------------------------------------------------
+    def source(self) -> str:
+        self.arrays_f: dict[int, list[str]] = {}
+        self.arrays_b: dict[int, list[str]] = {}
+        self.arrays_i: dict[int, list[str]] = {}
+        self.pbars: dict[int, list[tuple[str, str, int, int]]] = {}
+        # the entries of the state before and after the step, each through its own pointer: a frame's, or a
+        # row of the start or final state tensors (the first and last step read and write those directly)
+        fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+                    "                         REAL_T *const *in, REAL_T *const *out, int save) {",
+                    "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)save;"]
+        fwd_step += [f"    const REAL_T *restrict EI{e} = in[{e}]; REAL_T *restrict EO{e} = out[{e}]; (void)EI{e};" for e in range(len(self.off))]
+        rules_f = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
+        fwd_step += ["    " + ln for p in range(len(self.pops)) for ln in self._pop_forward(p)]
+        for d, dn in enumerate(self.dense):  # the delay state: this step's output of the source, for the next
+            if dn.delay:
+                fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) EO{self.eidx[('d', d, 0)]}[i] = t->Y{dn.source}[i];")
+        fwd_step += ["    " + ln for ln in rules_f] + ["}"]
+        # inlined where called: a step_bwd called from both backwards and compiled once ran 3x slower (55 against 175 ms)
+        bwd_step = ["static inline __attribute__((always_inline)) void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+                    "                         const REAL_T *restrict before, const REAL_T *restrict after, REAL_T *restrict bar) {",
+                    "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)after;"]
+        for p, pop in enumerate(self.pops):
+            bwd_step.append(f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;")
+        for d, dn in enumerate(self.dense):  # a delay state's final bar: its source's output at this step
+            if dn.delay:  # (a plastic one's bar before the step is then summed from zero by its rule and current)
+                off = self.off[("d", d, 0)]
+                zero = f" bar[{off} + i] = 0;" if dn.plastic else ""
+                bwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{ t->YB{dn.source}[i] += bar[{off} + i];{zero} }}")
+        for r, rule in enumerate(self.rules):
+            bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) t->SPB{r}[i] = 0;")
+        for r in reversed(range(len(self.rules))):
+            bwd_step += ["    " + ln for ln in self._rule_backward(r)]
+        for p in reversed(range(len(self.pops))):
+            bwd_step += ["    " + ln for ln in self._pop_backward(p)]
+        for r, rule in enumerate(self.rules):
+            w = rule.src
+            if rule.src_pop is not None:
+                continue
+            bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{w}[(k * c->B + b) * {self.widths[w]} + i] += t->SPB{r}[i];")
+        bwd_step.append("}")
+        inv_step = []
+        if self.reversible:  # (a rule's inverse the printer cannot print: no reversed backward, the rest stands)
+            try:
+                inv_rules = [ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)]
+            except KeyError:
+                self.reversible = False
+        if self.reversible:
+            inv_step = ["static inline __attribute__((always_inline)) void step_inv_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
+                        "                         const REAL_T *restrict after, REAL_T *restrict before) {",
+                        "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow;"]
+            inv_step += ["    " + ln for ln in inv_rules] + ["}"]
+
+        text = "#include <math.h>\n#include <stdint.h>\n#include <stdlib.h>\n#include <string.h>\n#include <tgmath.h>\n"
+        for real, sfx in (("float", "f32"), ("double", "f64")):
+            unit = [native_source._HELPERS]
+            for p, pop in enumerate(self.pops):  # the surrogate of population p: its model's kind, or smooth
+                unit.append(f"static inline REAL_T surrp{p}_SFX(int kind, REAL_T x, REAL_T slope) "
+                            f"{{ return kind == 3 ? surr3_SFX(x, slope) : surr{pop.kind}_SFX(x, slope); }}")
+            unit += self._structs() + self._frame_ptrs() + fwd_step + bwd_step + inv_step + self._kernels()
+            text += "\n".join(unit).replace("REAL_T", real).replace("SFX", sfx) + "\n"
+        return text
+
+    def _structs(self) -> list[str]:
+        fields = list(dict.fromkeys(self._fields_fwd() + self._fields_bwd() + self._fields_bwdr()))
+        L = ["struct ctx_SFX {", "    int64_t T, B;", f"    int kind[{max(1, len(self.pops))}];",
+             f"    double slope[{max(1, len(self.pops))}];"]
+        L += [f"    REAL_T *{f};" for f in fields] + ["};"]
+        L += ["struct tls_SFX {"] + [f"    REAL_T *{name};" for name, _ in self._scratch()] + ["};"]
+        return L
+
+    def _scratch(self) -> list[tuple[str, int]]:
+        """Per-thread arrays: (field, element count)."""
+        out = []
+        for p, pop in enumerate(self.pops):
+            out += [(f"I{p}", pop.N), (f"Y{p}", pop.N), (f"YB{p}", pop.N), (f"IB{p}", pop.N)]
+            out += [(f"LP{p}_{j}", size) for j, (_, size) in enumerate(pop.params)]
+        for r, rule in enumerate(self.rules):
+            out.append((f"SPB{r}", rule.P))
+            out += [(f"r{r}f_{v}", rule.Q) for v in self.arrays_f.get(r, [])]
+            out += [(f"r{r}b_{v}", rule.Q) for v in self.arrays_b.get(r, [])]
+            out += [(f"r{r}i_{v}", rule.Q) for v in self.arrays_i.get(r, [])]
+            out += [(f"r{r}_{buf}", size) for buf, _, size, _ in self.pbars.get(r, [])]
+        return out
+
+    def _ctx_init(self, fields: list[str]) -> list[str]:
+        L = ["struct ctx_SFX c; memset(&c, 0, sizeof c);", "c.T = T; c.B = B;"]
+        L += [f"c.kind[{p}] = (int)kinds[{p}]; c.slope[{p}] = slopes[{p}];" for p in range(len(self.pops))]
+        L += [f"c.{f} = (REAL_T *)p[{k}];" for k, f in enumerate(fields)]
+        return L
+
+    def _tls_alloc(self) -> list[str]:
+        L = ["struct tls_SFX t;"]
+        L += [f"t.{name} = (REAL_T *)calloc({size}, sizeof(REAL_T));" for name, size in self._scratch()]
+        return L
+
+    def _tls_free(self) -> list[str]:
+        return [f"free(t.{name});" for name, _ in self._scratch()]
+
+    def _entry_size(self, key: tuple[str, int, int]) -> int:
+        kind, i, s = key
+        if kind == "p":
+            return self.pops[i].N
+        if kind == "d":
+            return self.pops[self.dense[i].source].N
+        return _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
+
+    @staticmethod
+    def _prefix(kind: str, prefix_p: str, prefix_r: str) -> str:
+        """The field prefix of a frame entry's tensor: populations', rules' (``..r``) or delay states' (``..d``)."""
+        return prefix_p if kind == "p" else prefix_r if kind == "r" else prefix_r[:-1] + "d"
+
+    def _spikes_at_k(self, r: int, x: str) -> str | None:
+        """Walking backwards: rule r's ``s_post`` or in-group ``s_pre`` at step k (the populations' outputs the
+        forward saved, or the delay entry of the frame before the step); None for any other input."""
+        rule = self.rules[r]
+        if x == "s_post":
+            return f"c->out{rule.pop}[(k * c->B + b) * {self.pops[rule.pop].N} + j]"
+        if x == "s_pre" and rule.src_delay is not None:
+            return f"before[{self.off[('d', rule.src_delay, 0)]} + i]"
+        if x == "s_pre" and rule.src_pop is not None:
+            return f"c->out{rule.src_pop}[(k * c->B + b) * {self.pops[rule.src_pop].N} + i]"
+        return None
+
+    def _pre_bar(self, r: int) -> str:
+        """Where the bars of rule r's presynaptic values go: a window's (summed per step), the in-group source's
+        output bar, or its delay entry's (the state before the step)."""
+        rule = self.rules[r]
+        if rule.src_delay is not None:
+            return f"(bar + {self.off[('d', rule.src_delay, 0)]})"
+        return f"t->SPB{r}" if rule.src_pop is None else f"t->YB{rule.src_pop}"
+
+    def _pre(self, rule: GroupRule, forward: bool) -> str:
+        """Pointer to the presynaptic values of ``rule`` at row b, step k: a window, or a group population's
+        output (this step's in the forward, the saved one in the backward)."""
+        if rule.src_delay is not None:  # the delay entry: the source's output of the step before
+            return f"EI{self.eidx[('d', rule.src_delay, 0)]}" if forward else f"before + {self.off[('d', rule.src_delay, 0)]}"
+        if rule.src_pop is None:
+            return f"c->win{rule.src} + (k * c->B + b) * {self.widths[rule.src]}"
+        if forward:
+            return f"t->Y{rule.src_pop}"
+        return f"c->out{rule.src_pop} + (k * c->B + b) * {self.pops[rule.src_pop].N}"
+
+    def _load_frame(self, dst: str, prefix_p: str, prefix_r: str, zero_if_null: bool) -> list[str]:
+        """Copy row b of the state tensors ``<prefix><p>_<s>`` into the frame ``dst`` (zeros for a null pointer)."""
+        L = []
+        for key, off in self.off.items():
+            kind, i, s = key
+            size = self._entry_size(key)
+            src = f"c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s}"
+            if zero_if_null:
+                L.append(f"if ({src}) memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size}); "
+                         f"else memset({dst} + {off}, 0, sizeof(REAL_T) * {size});")
+            else:
+                L.append(f"memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size});")
+        return L
+
+    def _store_frame(self, src: str, prefix_p: str, prefix_r: str) -> list[str]:
+        L = []
+        for key, off in self.off.items():
+            kind, i, s = key
+            size = self._entry_size(key)
+            L.append(f"memcpy(c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s} + b * {size}, {src} + {off}, sizeof(REAL_T) * {size});")
+        return L
+
+    def _kernels(self) -> list[str]:
+        """The forward (rows in parallel, two frames used in turn; with ``cp`` it keeps each row's frame every K
+        steps) and the backward (checkpoints from ``cp`` or recomputed, then segment by segment backwards)."""
+        S, E = self.frame, len(self.off)
+        fwd = self._opening("fwd", self._fields_fwd(), f"const int64_t NS = (T + K - 1) / K, NF = {self.small_size}; (void)NF;")
+        fwd += [f"        REAL_T *PS[{E}], *PF[{E}], *PA[{E}], *PB[{E}];", "        frame_ptrs_SFX(fa, PA); frame_ptrs_SFX(fb, PB);",
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
+        fwd += ["            " + ln for ln in self._tensor_ptrs("PS", "s", "sr") + self._tensor_ptrs("PF", "f", "fr")]
+        # the first step reads the start state's rows, the last writes the final state's: no copies in or out
+        fwd += ["            for (int64_t k = 0; k < T; k++) {",
+                "                REAL_T *const *src = k == 0 ? PS : (k % 2 ? PA : PB);",
+                "                REAL_T *const *dst = k == T - 1 ? PF : (k % 2 ? PB : PA);",
+                "                if (c.cp && k % K == 0) {"] + ["                    " + ln for ln in self._gather(f"c.cp + (b * NS + k / K) * {S}", "src")] + [
+                "                }",
+                "                if (c.nf) {"] + ["                    " + ln for ln in self._small("c.nf + (b * T + k) * NF", "src", True)] + [
+                "                }",
+                "                step_fwd_SFX(&c, &t, k, b, src, dst, 1);", "            }"]
+        fwd += ["        }", "        free(fa); free(fb);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
+
+        bwd = self._opening("bwd", self._fields_bwd(), "const int64_t NS = (T + K - 1) / K;")
+        bwd += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+                f"        REAL_T *CPt = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
+                f"        REAL_T *SN = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (K + 1));",
+                f"        REAL_T *PA[{E}], *PB[{E}], *QA[{E}], *QB[{E}];", "        frame_ptrs_SFX(fa, PA); frame_ptrs_SFX(fb, PB);",
+                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
+                f"            REAL_T *CP = c.cp ? c.cp + b * NS * {S} : CPt;",
+                "            if (!c.cp) {  /* the checkpoints, recomputed from the start state */",
+                "                REAL_T *cur = fa, *nxt = fb, **pc = PA, **pn = PB;"]
+        bwd += ["                " + ln for ln in self._load_frame("cur", "s", "sr", False)]
+        bwd += ["                for (int64_t k = 0; k < (NS - 1) * K; k++) {",
+                f"                    if (k % K == 0) memcpy(CP + (k / K) * {S}, cur, sizeof(REAL_T) * {S});",
+                "                    step_fwd_SFX(&c, &t, k, b, pc, pn, 0);",
+                "                    REAL_T *sw = cur; cur = nxt; nxt = sw; REAL_T **pw = pc; pc = pn; pn = pw;", "                }",
+                f"                if (NS > 0) memcpy(CP + (NS - 1) * {S}, cur, sizeof(REAL_T) * {S});", "            }"]
+        bwd += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
+        bwd += ["            for (int64_t sg = NS - 1; sg >= 0; sg--) {",
+                "                const int64_t k0 = sg * K, k1 = k0 + K < T ? k0 + K : T;",
+                f"                memcpy(SN, CP + sg * {S}, sizeof(REAL_T) * {S});",
+                "                for (int64_t k = k0; k < k1; k++) {",
+                f"                    frame_ptrs_SFX(SN + (k - k0) * {S}, QA); frame_ptrs_SFX(SN + (k - k0 + 1) * {S}, QB);",
+                "                    step_fwd_SFX(&c, &t, k, b, QA, QB, 0);", "                }",
+                f"                for (int64_t k = k1 - 1; k >= k0; k--) step_bwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, bar);",
+                "            }"]
+        bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
+        bwd += ["        }", "        free(fa); free(fb); free(bar); free(CPt); free(SN);"]
+        bwd += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
+        return fwd + bwd + (self._kernel_reversed() if self.reversible else [])
+
+    def _kernel_reversed(self) -> list[str]:
+        """The backward without replay: per row from the final frame, each step's synapse states before it from
+        those after it (``step_inv``), the rest of the frame from the small frames the forward saved (``nf``).
+        (The inverse inside the adjoint's loops, one pass over the synapses instead of two, was slower: 40.5
+        against 34 ms for SMA at B 256, T 30.)"""
+        S = self.frame
+        L = self._opening("bwdr", self._fields_bwdr(), f"(void)K; const int64_t NF = {self.small_size};")
+        L += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
+              "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
+              "            REAL_T *after = fa, *before = fb;"]
+        L += ["            " + ln for ln in self._load_frame("after", "f", "fr", False)]
+        L += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
+        L += ["            for (int64_t k = T - 1; k >= 0; k--) {"]
+        L += ["                " + ln for ln in self._small("c.nf + (b * T + k) * NF", "before", False)]
+        L += ["                step_inv_SFX(&c, &t, k, b, after, before);",
+              "                step_bwd_SFX(&c, &t, k, b, before, after, bar);",
+              "                REAL_T *sw = after; after = before; before = sw;", "            }"]
+        L += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
+        L += ["        }", "        free(fa); free(fb); free(bar);"]
+        L += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
+        return L
+
+    def _opening(self, fname: str, fields: list[str], consts: str) -> list[str]:
+        """A kernel's head: signature, context from the pointers, the parallel region with each thread's scratch
+        arrays and two frames ``fa``, ``fb``."""
+        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
+        L = [f"void {self.name}_{fname}_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(fields)]
+        L += [f"    {consts}", "    #pragma omp parallel num_threads(nt)", "    {"]
+        L += ["        " + ln for ln in self._tls_alloc()]
+        return L + [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame});"]
+
+    def _small(self, buf: str, frame: str, save: bool) -> list[str]:
+        """Copy the entries that are not per synapse into the small frame ``buf`` from the entries' pointers
+        ``frame`` (``save``), or out of it into the frame ``frame``."""
+        L, n = [], 0
+        for key, off in self.small:
+            size = self._entry_size(key)
+            dst, src = (f"{buf} + {n}", f"{frame}[{self.eidx[key]}]") if save else (f"{frame} + {off}", f"{buf} + {n}")
+            L.append(f"memcpy({dst}, {src}, sizeof(REAL_T) * {size});")
+            n += size
+        return L
+
+    def _gather(self, dst: str, ptrs: str) -> list[str]:
+        """Copy every entry from its pointer in ``ptrs`` into the frame ``dst``."""
+        return [f"memcpy({dst} + {off}, {ptrs}[{self.eidx[key]}], sizeof(REAL_T) * {self._entry_size(key)});"
+                for key, off in self.off.items()]
+
+    def _tensor_ptrs(self, arr: str, prefix_p: str, prefix_r: str) -> list[str]:
+        """``arr[e]``: entry e's row b of the state tensors ``<prefix><i>_<s>``."""
+        return [f"{arr}[{self.eidx[key]}] = c.{self._prefix(key[0], prefix_p, prefix_r)}{key[1]}_{key[2]} + b * {self._entry_size(key)};"
+                for key in self.off]
+
+    def _frame_ptrs(self) -> list[str]:
+        """``frame_ptrs``: the entries' pointers into one frame."""
+        return (["static inline void frame_ptrs_SFX(REAL_T *f, REAL_T **P) {"]
+                + [f"    P[{self.eidx[key]}] = f + {off};" for key, off in self.off.items()] + ["}"])
+
+    def _sum_bars(self) -> list[str]:
+        """After a backward: each thread adds its parameter bars to the gradients, then frees its arrays."""
+        L = []
+        for p, pop in enumerate(self.pops):  # neuron parameter bars
+            for j, (_, size) in enumerate(pop.params):
+                L += ["#pragma omp critical", "{", f"    for (int64_t q = 0; q < {size}; q++) c.gq{p}_{j}[q] += t.LP{p}_{j}[q];", "}"]
+        for r in range(len(self.rules)):  # rule parameter bars
+            for buf, _, size, q in self.pbars.get(r, []):
+                L += ["#pragma omp critical", "{", f"    for (int64_t q = 0; q < {size}; q++) c.grp{r}_{q}[q] += t.r{r}_{buf}[q];", "}"]
+        return L + self._tls_free()

@@ -1,0 +1,478 @@
+"""The C source of the native CPU kernels: neuron windows and rule steps, printed from the SSA programs.
+
+On the CPU a neuron window in eager PyTorch costs one pass over ``[B, N]`` per operation per step (three
+forward, one backward for LIF) plus a few passes over the whole window for the partial derivatives. The same
+SSA program and adjoint plan the Torch templates print are printed here as C: for every neuron (element ``i``
+of ``[B, N]``) one loop over the T steps with the state in registers, reading the input current once and
+writing the spikes and the saved values once; the backward likewise, partial derivatives included. A rule step
+is printed as loop nests over (b, i, j) at each value's scope.
+
+``window_source`` and ``rule_*_source`` return the C text (``None`` where a model uses something this printer
+does not know); the generated Torch module embeds it, and ``native.py`` compiles (``native_build.py``) and
+calls it. Printing only: nothing here compiles or runs C.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from snnspec.codegen import Printer
+from snnspec.spec import scopes
+
+
+_HELPERS = r"""
+static inline REAL_T sgm_SFX(REAL_T x) { return x >= 0 ? 1 / (1 + exp(-x)) : exp(x) / (1 + exp(x)); }
+static inline REAL_T sign_SFX(REAL_T x) { return (REAL_T)((x > 0) - (x < 0)); }
+static inline REAL_T min_SFX(REAL_T a, REAL_T b) { return (a != a || b != b) ? a + b : (a < b ? a : b); }
+static inline REAL_T max_SFX(REAL_T a, REAL_T b) { return (a != a || b != b) ? a + b : (a > b ? a : b); }
+static inline REAL_T mod_SFX(REAL_T a, REAL_T b) { REAL_T r = fmod(a, b); return (r != 0 && ((r < 0) != (b < 0))) ? r + b : r; }
+/* the spike's pseudo-derivative, one function per kind (no branch in the vectorised loops) */
+static inline REAL_T surr0_SFX(REAL_T x, REAL_T slope) { REAL_T y = slope * fabs(x) + 1; return 1 / (y * y); }
+static inline REAL_T surr1_SFX(REAL_T x, REAL_T slope) { REAL_T y = (REAL_T)1.5707963267948966 * slope * x; return (slope / 2) / (1 + y * y); }
+static inline REAL_T surr2_SFX(REAL_T x, REAL_T slope) { REAL_T y = sgm_SFX(slope * x); return slope * y * (1 - y); }
+static inline REAL_T surr3_SFX(REAL_T x, REAL_T slope) { return surr2_SFX(x, slope); }
+static inline REAL_T surr4_SFX(REAL_T x, REAL_T slope) { REAL_T y = 1 - slope * fabs(x); return (y > 0 ? y : 0) * slope; }
+static inline REAL_T surr5_SFX(REAL_T x, REAL_T slope) { (void)x; (void)slope; return 1; }
+"""
+
+
+class CPrinter(Printer):
+    """Expressions as C on scalars of type ``real`` (names mapped by ``names``)."""
+
+    _FN = {"exp": "exp", "log": "log", "sqrt": "sqrt", "tanh": "tanh", "sigmoid": "sgm_SFX", "abs": "fabs", "sign": "sign_SFX"}
+
+    def __init__(self, names: dict[str, str]) -> None:
+        self.names = names
+
+    def num(self, v: float) -> str:
+        return f"((REAL_T){float(v)!r})"
+
+    def sym(self, name: str) -> str:
+        if name not in self.names:
+            raise KeyError(name)
+        return self.names[name]
+
+    def call(self, fn: str, args: list[str], nodes: tuple) -> str:
+        if fn == "__surrogate__":
+            return f"SURRK_SFX({args[0]}, (REAL_T)slope)"
+        if fn in self._FN:
+            return f"{self._FN[fn]}({args[0]})"
+        if fn in ("min", "max"):
+            return f"{fn}_SFX({args[0]}, {args[1]})"
+        if fn == "clip":
+            return f"min_SFX(max_SFX({args[0]}, {args[1]}), {args[2]})"
+        if fn == "where":
+            return f"(({args[0]}) != 0 ? ({args[1]}) : ({args[2]}))"
+        raise KeyError(fn)
+
+    def binary(self, op: str, a: str, b: str) -> str:
+        if op == "**":
+            return f"pow({a}, {b})"
+        if op == "%":
+            return f"mod_SFX({a}, {b})"
+        return f"({a} {op} {b})"
+
+    def compare(self, op: str, a: str, b: str) -> str:
+        return f"(({a} {op} {b}) ? (REAL_T)1 : (REAL_T)0)"
+
+    def logic(self, op: str, a: str, b: str) -> str:
+        return f"((({a}) != 0 {'&&' if op == 'and' else '||'} ({b}) != 0) ? (REAL_T)1 : (REAL_T)0)"
+
+    def lnot(self, a: str) -> str:
+        return f"((({a}) == 0) ? (REAL_T)1 : (REAL_T)0)"
+
+
+def _names(prog: Any, params: list[str]) -> dict[str, str]:
+    names = {a.target: a.target for a in prog.forward}
+    names.update({v: v for v in prog.start.values()})
+    names.update({"I": "I_in", "t": "t_now", "s": "s_sp", "s_det": "s_sp", "arg": "arg_"})
+    names.update({p: f"P_{p}" for p in params})
+    return names
+
+
+def window_source(name: str, prog: Any, info: dict[str, Any]) -> str | None:
+    """C source of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>`` for one neuron window, or None.
+
+    ``info``: start, rolling, saved (SSA names kept per step), out, strict, params (unmangled, not inlined),
+    reads_input, kept (bars kept per step), arg_def (the threshold argument's expression when it is not saved)."""
+    plan = prog.adjoint_plan
+    pr = CPrinter(_names(prog, info["params"]))
+    try:
+        body_f = _forward_body(prog, info, pr)
+        body_b = _backward_body(prog, plan, info, pr)
+    except KeyError:
+        return None
+    text = "#include <stdint.h>\n#include <tgmath.h>\n#define BLK 512\n"
+    for real, sfx in (("float", "f32"), ("double", "f64")):
+        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
+        text += _function(f"{name}_fwd_{sfx}", real, sfx, body_f)
+        text += _function(f"{name}_bwd_{sfx}", real, sfx, body_b)
+    return text
+
+
+def _function(fname: str, real: str, sfx: str, body: list[str]) -> str:
+    lines = [f"void {fname}(int64_t T, int64_t B, int64_t N, void **p, const int64_t *pn, int kind, double slope, int nt) {{",
+             "    const int64_t M = B * N;"]
+    lines += ["    " + b for b in body]
+    lines.append("}")
+    return "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
+
+
+def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
+    """Pointers: I, tw, starts..., params..., OUT, saved windows..., then per start its window [T+1, M]
+    (kept) or its final value [M] (rolling)."""
+    start, params, saved = info["start"], info["params"], info["saved"]
+    S, P = len(start), len(params)
+    L = ["const REAL_T *I_w = (const REAL_T *)p[0]; const REAL_T *tw = (const REAL_T *)p[1];"]
+    L += [f"const REAL_T *S{j} = (const REAL_T *)p[{2 + j}];" for j in range(S)]
+    L += [f"const REAL_T *Q{j} = (const REAL_T *)p[{2 + S + j}];" for j in range(P)]
+    L += [f"REAL_T *OUT = (REAL_T *)p[{2 + S + P}];"]
+    L += [f"REAL_T *W{j} = (REAL_T *)p[{3 + S + P + j}];" for j in range(len(saved))]
+    L += [f"REAL_T *F{j} = (REAL_T *)p[{3 + S + P + len(saved) + j}];" for j in range(S)]
+    finals = {prog.start[v]: prog.final[v] for v in prog.state}
+    # blocks of BLK neurons: the time loop outside, the neurons inside (vectorised), the state in a local array
+    L += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t i0 = 0; i0 < M; i0 += BLK) {",
+          "    const int64_t i1 = i0 + BLK < M ? i0 + BLK : M;"]
+    L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
+    L += ["    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        R{j}[i - i0] = S{j}[i];" for j in range(S)]
+    L += [f"        F{j}[i] = S{j}[i];" for j, v in enumerate(start) if v not in info["rolling"]]
+    L += ["    }", "    for (int64_t k = 0; k < T; k++) {"] + _step_prologue(params)
+    L += [f"            const REAL_T {v} = R{j}[i - i0];" for j, v in enumerate(start)]
+    L += ["            " + ln for ln in neuron_step_lines(prog, info, pr)]
+    L.append(f"            OUT[k * M + i] = {pr.sym(prog.out)};")
+    L += [f"            W{j}[k * M + i] = {pr.sym(x)};" for j, x in enumerate(saved)]
+    L += [f"            F{j}[(k + 1) * M + i] = {pr.sym(finals[v])};" for j, v in enumerate(start) if v not in info["rolling"]]
+    L += [f"            R{j}[i - i0] = {pr.sym(finals[v])};" for j, v in enumerate(start)]
+    L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        F{j}[i] = R{j}[i - i0];" for j, v in enumerate(start) if v in info["rolling"]]
+    L += ["    }", "}"]
+    return L
+
+
+def neuron_step_lines(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
+    """One step of one neuron as C: every SSA value from the start values (named as ``prog.start``), ``I_in``,
+    ``t_now``, the parameters ``P_<name>``, ``kind`` and ``slope`` (kind 3, smooth: a sigmoid for the spike)."""
+    spike_kind = "s_sp = kind == 3 ? sgm_SFX((REAL_T)slope * arg_) : ({cmp} ? (REAL_T)1 : (REAL_T)0);"
+    L = []
+    for a in prog.forward:
+        if a.kind == "spike":
+            cmp = "arg_ > 0" if info["strict"] else "arg_ >= 0"
+            L.append("const REAL_T " + spike_kind.format(cmp=cmp))
+            continue
+        L.append(f"const REAL_T {pr.sym(a.target)} = {pr.top(a.expr)};")
+    return L
+
+
+def neuron_adjoint_lines(prog: Any, plan: Any, start: list[str], pr: CPrinter, seed_code: dict[str, str], gi: Any
+                         ) -> tuple[list[str], list[str]]:
+    """The adjoint of one neuron step as C, the forward values in scope: (lines, start values given a new bar
+    ``nb_<name>``). ``seed_code`` maps ``g_out[k]`` and ``b_<start>`` to C expressions; ``gi(code)`` is the
+    statement that hands back the input current's bar (``code`` "(REAL_T)0" when the current has none)."""
+    L = [f"const REAL_T {dname} = {pr.top(expr)}; (void){dname};" for dname, expr, _ in plan.partials]
+    new_b = []
+    for x, seeds, terms in plan.chain:
+        parts = [seed_code[sd] for sd in seeds] + [f"{c}_bar" if d is None else f"{c}_bar * {d}" for c, d, _ in terms]
+        code = " + ".join(parts) or "(REAL_T)0"
+        if x in start:
+            L.append(f"const REAL_T nb_{x} = {code};")
+            new_b.append(x)
+        elif x == "I":
+            L.append(gi(code))
+        else:
+            L.append(f"const REAL_T {x}_bar = {code};")
+    if "I" not in {x for x, _, _ in plan.chain}:
+        L.append(gi("(REAL_T)0"))
+    return L, new_b
+
+
+def _step_prologue(params: list[str]) -> list[str]:
+    """The neuron loop inside step k: indices, parameters, this step's input current and time."""
+    return (["        for (int64_t i = i0; i < i1; i++) {", "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
+            + [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
+            + ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
+               "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"])
+
+
+def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
+    """Pointers: g_out, tw, OUT, I (or null), saved windows..., kept start windows..., params..., incoming bars of
+    the final states (or null)..., then g_I, kept bars [T, M]..., bars of the initial states [M]..."""
+    start, params, saved, kept = info["start"], info["params"], info["saved"], info["kept"]
+    kept_starts = [v for v in start if v not in info["rolling"]]
+    S, P, W, K = len(start), len(params), len(saved), len(kept)
+    o = 4 + W + len(kept_starts) + P + S
+    L = ["const REAL_T *G = (const REAL_T *)p[0]; const REAL_T *tw = (const REAL_T *)p[1];",
+         "const REAL_T *OUT = (const REAL_T *)p[2]; const REAL_T *I_w = (const REAL_T *)p[3];"]
+    L += [f"const REAL_T *W{j} = (const REAL_T *)p[{4 + j}];" for j in range(W)]
+    L += [f"const REAL_T *SW{j} = (const REAL_T *)p[{4 + W + j}];" for j in range(len(kept_starts))]
+    L += [f"const REAL_T *Q{j} = (const REAL_T *)p[{4 + W + len(kept_starts) + j}];" for j in range(P)]
+    L += [f"const REAL_T *GS{j} = (const REAL_T *)p[{4 + W + len(kept_starts) + P + j}];" for j in range(S)]
+    L += [f"REAL_T *GI = (REAL_T *)p[{o}];"]
+    L += [f"REAL_T *KB{j} = (REAL_T *)p[{o + 1 + j}];" for j in range(K)]
+    L += [f"REAL_T *BS{j} = (REAL_T *)p[{o + 1 + K + j}];" for j in range(S)]
+    L += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t i0 = 0; i0 < M; i0 += BLK) {",
+          "    const int64_t i1 = i0 + BLK < M ? i0 + BLK : M;"]
+    L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
+    L += ["    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        R{j}[i - i0] = GS{j} ? GS{j}[i] : 0;" for j in range(S)]
+    L += ["    }", "    for (int64_t k = T - 1; k >= 0; k--) {"] + _step_prologue(params)
+    L += [f"            const REAL_T b_{v} = R{j}[i - i0];" for j, v in enumerate(start)]
+    if info["out"] == "s":
+        L.append("            const REAL_T s_sp = OUT[k * M + i]; (void)s_sp;")
+    L += [f"            const REAL_T {pr.sym(x)} = W{j}[k * M + i]; (void){pr.sym(x)};" for j, x in enumerate(saved)]
+    L += [f"            const REAL_T {v} = SW{j}[k * M + i]; (void){v};" for j, v in enumerate(kept_starts)]
+    if info.get("arg_def") is not None:
+        L.append(f"            const REAL_T arg_ = {pr.top(info['arg_def'])}; (void)arg_;")
+    if info["out"] != "s" and info["out"] not in saved:  # the output window holds it
+        L.append(f"            const REAL_T {pr.sym(info['out'])} = OUT[k * M + i]; (void){pr.sym(info['out'])};")
+    seed_code = {"g_out[k]": "G[k * M + i]", **{f"b_{v}": f"b_{v}" for v in start}}
+    adj, new_b = neuron_adjoint_lines(prog, plan, start, pr, seed_code, lambda code: f"GI[k * M + i] = {code};")
+    L += ["            " + ln for ln in adj]
+    L += [f"            KB{j}[k * M + i] = {c}_bar;" for j, c in enumerate(kept)]
+    L += [f"            R{j}[i - i0] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for j, v in enumerate(start)]
+    L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
+    L += [f"        BS{j}[i] = R{j}[i - i0];" for j in range(S)]
+    L += ["    }", "}"]
+    return _per_kind(L, info.get("kinds"))
+
+
+def _per_kind(lines: list[str], kinds: list[int] | None) -> list[str]:
+    """The loops once per surrogate kind (``SURRK`` -> ``surr<k>``), chosen by a switch outside them; only the
+    ``kinds`` compiled (the model's own and ``smooth``: ``Native.ok`` sends any other to the eager loops)."""
+    if not any("SURRK_" in ln for ln in lines):
+        return lines
+    out = ["switch (kind) {"]
+    for k in (kinds if kinds is not None else range(6)):
+        out += [f"case {k}: {{"] + ["    " + ln.replace("SURRK_", f"surr{k}_") for ln in lines] + ["    break;", "}"]
+    return out + ["default: break;", "}"]
+
+
+# ----------------------------------------------------------------------------------------------- rules
+SCOPE_INDEX = {k: scopes.index_letters(k) for k in scopes.RULE_SCOPES}  # batch-carrying values: b, bi, bj, bij
+PARAM_INDEX = {k: scopes.index_letters(k, batch=False) for k in scopes.RULE_SCOPES}  # parameters: no batch index
+
+
+def _level(scope: frozenset[str]) -> str:
+    return "ij" if {"i", "j"} <= scope else "i" if "i" in scope else "j" if "j" in scope else "b"
+
+
+def _scopes_of(prog: Any, inputs: list[str], scopes: dict[str, str]) -> dict[str, frozenset[str]]:
+    """The scope of every input and SSA value: the union of its operands' (a subset of b, i, j)."""
+    scope: dict[str, frozenset[str]] = {x: frozenset(scopes[x]) for x in inputs}
+    for a in prog.forward:
+        scope[a.target] = frozenset().union(*(scope[s.name] for s in a.expr.symbols())) if a.expr.symbols() else frozenset()
+    return scope
+
+
+def _strided(k: int, sc: frozenset[str]) -> str:
+    """Index of pointer ``k`` at (b, i, j) with strides ``st`` (j: unit stride, checked by the caller)."""
+    return " + ".join([f"b * st[{3 * k}]"] * ("b" in sc) + [f"i * st[{3 * k + 1}]"] * ("i" in sc) + ["j"] * ("j" in sc)) or "0"
+
+
+def rule_forward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str], load: Any, store: Any
+                      ) -> tuple[list[str], list[str]] | None:
+    """One step of a rule for one batch row ``b``: (C lines, names of the post-synaptic values kept in arrays
+    ``S_<name>`` over j, which the caller provides). ``load(k, name, scope)`` is the C expression of input k,
+    ``store(k, name, scope)`` the lvalue of output k. Loop nest: post-synaptic values (over j) > pre-synaptic
+    values (over i) > synapse values (vectorised over j); each value at the level of its scope. Outputs may
+    alias their inputs: every input is read before its element is written."""
+    scope = _scopes_of(prog, inputs, scopes)
+    if any("b" not in scope[f] for f in finals):
+        return None  # an output without a batch index: leave it to the eager kernel
+    names = {x: f"x_{k}" for k, x in enumerate(list(inputs) + [a.target for a in prog.forward])}
+    pr = CPrinter(names)
+    levels: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
+    for k, x in enumerate(inputs):
+        levels[_level(scope[x])].append(f"const REAL_T {names[x]} = {load(k, x, scope[x])};")
+    try:
+        for a in prog.forward:
+            levels[_level(scope[a.target])].append(f"const REAL_T {names[a.target]} = {pr.top(a.expr)};")
+    except KeyError:
+        return None
+    writes: dict[str, list[str]] = {lv: [] for lv in levels}
+    for k, f in enumerate(finals):
+        writes[_level(scope[f])].append(f"{store(k, f, scope[f])} = {names[f]};")
+    # values of the j level are needed inside the i loop: kept in arrays over j
+    jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
+    body = [f"REAL_T *restrict A_{v} = S_{v};" for v in jvals]
+    body += levels["b"]
+    body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in levels["j"]]
+    body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + w for w in writes["j"]] + ["}"]
+    body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in levels["i"]] + ["    " + w for w in writes["i"]]
+    body += ["    #pragma omp simd", "    for (int64_t j = 0; j < Q; j++) {"]
+    body += [f"        const REAL_T {v}_j = A_{v}[j];" for v in jvals]
+    inner = levels["ij"] + writes["ij"]
+    for v in jvals:  # inside the innermost loop the j-level values come from their arrays
+        inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
+    body += ["        " + ln for ln in inner] + ["    }", "}"] + writes["b"]
+    return body, jvals
+
+
+def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str]) -> str | None:
+    """C functions ``<name>_fwd_<f32|f64>`` (see ``rule_source``): one step of a rule in one pass over the synapse
+    tensors, the batch rows in parallel (``rule_forward_nest`` for each). Pointers: the inputs in ``inputs``
+    order, then the outputs (``finals``); ``st``: per pointer its strides over (b, i, j), 0 where it does not vary."""
+    n_in = len(inputs)
+    nest = rule_forward_nest(prog, inputs, scopes, finals, lambda k, x, sc: f"P{k}[{_strided(k, sc)}]",
+                             lambda k, f, sc: f"P{n_in + k}[{_strided(n_in + k, sc)}]")
+    if nest is None:
+        return None
+    lines, jvals = nest
+    n_ptr = n_in + len(finals)
+    # the typed restrict pointers are declared inside the parallel loop: OpenMP's outlined body would lose them
+    body = ["for (int64_t b = 0; b < B; b++) {"]
+    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += ["    " + ln for ln in lines] + ["}"]
+    # per-thread arrays over j, allocated once per call (an alloca inside the loop would grow the stack per row)
+    body = (["#pragma omp parallel num_threads(nt)", "{"]
+            + [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in jvals]
+            + ["    #pragma omp for schedule(static)"] + ["    " + ln for ln in body]
+            + [f"    free(S_{v});" for v in jvals] + ["}"])
+    return _rule_functions(f"{name}_fwd", body)
+
+
+def _rule_functions(fname: str, body: list[str]) -> str:
+    """The function twice, float and double; ``rule_source`` puts the helpers in front."""
+    text = ""
+    for real, sfx in (("float", "f32"), ("double", "f64")):
+        lines = [f"void {fname}_{sfx}(int64_t B, int64_t P, int64_t Q, void **p, const int64_t *st, int nt) {{"]
+        lines += ["    " + ln for ln in body] + ["}"]
+        text += "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
+    return text
+
+
+def rule_source(*functions: str | None) -> str | None:
+    """One C translation unit: includes, the helpers for both scalar types, then ``functions``."""
+    if any(f is None for f in functions):
+        return None
+    text = "#include <stdint.h>\n#include <stdlib.h>\n#include <tgmath.h>\n"
+    for real, sfx in (("float", "f32"), ("double", "f64")):
+        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
+    return text + "".join(f for f in functions if f)
+
+
+def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str], recompute: list[Any],
+                       adjoint: list[Any], seeds: list[str], grads: list[str], load: Any, seed_load: Any, grad_store: Any
+                       ) -> tuple[list[str], list[str], list[tuple[str, str, str]]] | None:
+    """The adjoint of one rule step for one batch row ``b``: (C lines, arrays over j ``S_<name>`` the caller
+    provides, parameter bars ``(buffer L_<name>, variable, size)`` the caller provides zeroed and sums over rows).
+
+    Same loop nest as the forward; a bar lives at the level of its variable's scope (a scalar, an array over j,
+    or, for parameters, a buffer) and every contribution is added where its term's scope puts it, so the
+    reductions of ``sum_to`` happen in the loops. ``load(name, scope)``: an input's or saved output's value;
+    ``seed_load(name, scope)``: a final's incoming bar (None: zero); ``grad_store(name, scope, value)``: the
+    statement that hands back an input's bar (not called for parameters). Seeds are read before the bar of the
+    same element is handed back, so they may alias."""
+    scope = _scopes_of(prog, inputs, scopes)
+    level = {x: _level(sc) for x, sc in scope.items()}
+    param = {x for x in inputs if "b" not in scope[x]}
+    bar_vars = list(dict.fromkeys([b.var for b in adjoint] + seeds + grads))
+    read_bars = {s.name[:-4] for b in adjoint for s in b.term.symbols() if s.name.endswith("_bar")}
+    if any("b" not in scope[v] for v in read_bars | set(seeds)):
+        return None
+    ids = {x: k for k, x in enumerate(list(dict.fromkeys(inputs + [a.target for a in prog.forward])))}
+    fwd_names = {x: f"x_{k}" for x, k in ids.items()}
+
+    def bar_ref(v: str) -> str:
+        g = f"g_{ids[v]}"
+        if v in param:
+            sc = scope[v]
+            ix = "i * Q + j" if {"i", "j"} <= sc else "i" if "i" in sc else "j" if "j" in sc else "0"
+            return f"L_{g}[{ix}]"
+        return f"A_{g}[j]" if level[v] == "j" else g
+
+    names = dict(fwd_names)
+    names.update({f"{v}_bar": bar_ref(v) for v in bar_vars})
+    pr = CPrinter(names)
+    L: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # loads and recomputed forward values
+    for x in list(inputs) + list(saved_outputs):
+        L[level[x]].append(f"const REAL_T {fwd_names[x]} = {load(x, scope[x])};")
+    loaded = set(inputs) | set(saved_outputs)
+    try:
+        for a in recompute:
+            if a.target in loaded:  # a saved output (or input): loaded, not recomputed
+                continue
+            L[level[a.target]].append(f"const REAL_T {fwd_names[a.target]} = {pr.top(a.expr)};")
+        T: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # contributions
+        for bt in adjoint:
+            sc = frozenset().union(*(scope[s.name[:-4]] if s.name.endswith("_bar") else scope[s.name]
+                                     for s in bt.term.symbols()))
+            T[_level(sc | (scope[bt.var] - {"b"}))].append(f"{bar_ref(bt.var)} += {pr.top(bt.term)};")
+    except KeyError:
+        return None
+    init: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
+    for v in bar_vars:
+        if v in param:
+            continue
+        seed = (seed_load(v, scope[v]) if v in seeds else None) or "(REAL_T)0"
+        init[level[v]].append(f"{bar_ref(v)} = {seed};" if level[v] == "j" else f"REAL_T {bar_ref(v)} = {seed};")
+    W: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
+    for v in grads:
+        if v not in param:
+            W[level[v]].append(grad_store(v, scope[v], bar_ref(v)))
+    jvals = [ln.split(" = ")[0].split()[-1] for ln in L["j"]]
+    jbars = [f"g_{ids[v]}" for v in bar_vars if v not in param and level[v] == "j"]
+
+    def psize(v: str) -> str:
+        sc = scope[v]
+        return "P * Q" if {"i", "j"} <= sc else "P" if "i" in sc else "Q" if "j" in sc else "1"
+
+    pbars = [(f"L_g_{ids[v]}", v, psize(v)) for v in bar_vars if v in param]
+
+    def simd(terms: list[str]) -> list[str]:
+        """``omp simd`` with the scalars the loop sums into; none if a parameter bar without j is summed there."""
+        targets = [t.split(" += ")[0] for t in terms]
+        if any(t.startswith("L_g_") and not t.endswith("j]") for t in targets):
+            return []
+        scalars = sorted({t for t in targets if not t.endswith("]")})
+        return [f"#pragma omp simd{' reduction(+:' + ', '.join(scalars) + ')' if scalars else ''}"]
+
+    body = [f"REAL_T *restrict A_{v} = S_{v};" for v in jvals + jbars]
+    body += L["b"] + init["b"]
+    body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in L["j"]]
+    body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + ln for ln in init["j"]] + ["}"]
+    body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in L["i"] + init["i"]]
+    # (no ``omp simd`` on this loop: measured slower than gcc's scalar code, 6.7 against 4.0 ms a step streaming
+    # from memory; in the group kernel, the row in cache, no faster either: 50-70 against 50-57 ms a backward)
+    body += ["    for (int64_t j = 0; j < Q; j++) {"] + [f"        const REAL_T {v} = A_{v}[j];" for v in jvals]
+    body += ["        " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
+    body += ["    }"] + ["    " + ln for ln in T["i"] + W["i"]] + ["}"]
+    body += simd([t for t in T["j"] if not t.startswith("A_")])
+    body += ["for (int64_t j = 0; j < Q; j++) {"] + [f"    const REAL_T {v} = A_{v}[j];" for v in jvals]
+    body += ["    " + ln for ln in T["j"] + W["j"]] + ["}"]
+    body += T["b"] + W["b"]
+    return body, jvals + jbars, pbars
+
+
+def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str],
+                         recompute: list[Any], adjoint: list[Any], seeds: list[str], grads: list[str]) -> str | None:
+    """C of ``<name>_bwd_<f32|f64>``: the step's adjoint (the BarTerms of ``straight_adjoint``) in one pass, the
+    batch rows in parallel (``rule_backward_nest`` for each), parameter bars in per-thread buffers summed at the
+    end. Pointers: inputs, saved outputs, seeds (bars of the finals, null for zero), then one gradient per name in
+    ``grads`` (parameters' zeroed by the caller)."""
+    n_in, n_so = len(inputs), len(saved_outputs)
+    ptr = {x: k for k, x in enumerate(inputs)}
+    ptr.update({x: n_in + k for k, x in enumerate(saved_outputs)})
+    seed_ptr = {x: n_in + n_so + k for k, x in enumerate(seeds)}
+    grad_ptr = {x: n_in + n_so + len(seeds) + k for k, x in enumerate(grads)}
+    nest = rule_backward_nest(prog, inputs, scopes, saved_outputs, recompute, adjoint, seeds, grads,
+                              lambda x, sc: f"P{ptr[x]}[{_strided(ptr[x], sc)}]",
+                              lambda x, sc: f"P{seed_ptr[x]}[{_strided(seed_ptr[x], sc)}]",  # zeros, not null
+                              lambda x, sc, v: f"P{grad_ptr[x]}[{_strided(grad_ptr[x], sc)}] = {v};")
+    if nest is None:
+        return None
+    lines, arrays, pbars = nest
+    n_ptr = n_in + n_so + len(seeds) + len(grads)
+    body = ["#pragma omp parallel num_threads(nt)", "{"]
+    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
+    body += [f"    REAL_T *restrict {buf} = (REAL_T *)calloc({size}, sizeof(REAL_T));" for buf, _, size in pbars]
+    body += [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in arrays]
+    body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
+    body += ["        " + ln for ln in lines] + ["    }"]
+    body += [f"    free(S_{v});" for v in arrays]
+    for buf, v, size in pbars:
+        body += ["    #pragma omp critical", "    {", f"        REAL_T *out = P{grad_ptr[v]};",
+                 f"        for (int64_t q = 0; q < {size}; q++) out[q] += {buf}[q];", "    }", f"    free({buf});"]
+    body += ["}"]
+    return _rule_functions(f"{name}_bwd", body)
