@@ -15,11 +15,14 @@ calls it. Printing only: nothing here compiles or runs C.
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
-from snnspec.codegen import Printer
+from snnspec.codegen import Printer, render
 from snnspec.spec import scopes
 
+
+TEMPLATES = Path(__file__).parent / "templates"
 
 _HELPERS = r"""
 static inline REAL_T sgm_SFX(REAL_T x) { return x >= 0 ? 1 / (1 + exp(-x)) : exp(x) / (1 + exp(x)); }
@@ -92,63 +95,29 @@ def _names(prog: Any, params: list[str]) -> dict[str, str]:
 
 
 def window_source(name: str, prog: Any, info: dict[str, Any]) -> str | None:
-    """C source of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>`` for one neuron window, or None.
+    """C source of ``<name>_fwd_<f32|f64>`` and ``<name>_bwd_<f32|f64>`` for one neuron window
+    (``templates/neuron_window.c.j2``), or None when the model uses something this printer does not know.
 
     ``info``: start, rolling, saved (SSA names kept per step), out, strict, params (unmangled, not inlined),
-    reads_input, kept (bars kept per step), arg_def (the threshold argument's expression when it is not saved)."""
+    reads_input, kept (bars kept per step), arg_def (the threshold argument's expression when it is not saved),
+    kinds (the surrogate kinds compiled in)."""
     plan = prog.adjoint_plan
     pr = CPrinter(_names(prog, info["params"]))
+    start, saved = info["start"], info["saved"]
     try:
-        body_f = _forward_body(prog, info, pr)
-        body_b = _backward_body(prog, plan, info, pr)
+        finals = {prog.start[v]: prog.final[v] for v in prog.state}
+        seed_code = {"g_out[k]": "G[k * M + i]", **{f"b_{v}": f"b_{v}" for v in start}}
+        adjoint, new_b = neuron_adjoint_lines(prog, plan, start, pr, seed_code, lambda code: f"GI[k * M + i] = {code};")
+        w = {"name": name, "helpers": _HELPERS, "start": start, "rolling": info["rolling"], "params": info["params"],
+             "saved": saved, "saved_syms": [pr.sym(x) for x in saved], "out": info["out"], "out_sym": pr.sym(prog.out),
+             "final_syms": {v: pr.sym(finals[v]) for v in start}, "step": neuron_step_lines(prog, info, pr),
+             "kept": info["kept"], "kept_starts": [v for v in start if v not in info["rolling"]],
+             "arg_def": pr.top(info["arg_def"]) if info.get("arg_def") is not None else None,
+             "load_out": info["out"] != "s" and info["out"] not in saved, "adjoint": adjoint, "new_b": new_b,
+             "kinds": info["kinds"] if info.get("kinds") is not None else list(range(6))}
     except KeyError:
         return None
-    text = "#include <stdint.h>\n#include <tgmath.h>\n#define BLK 512\n"
-    for real, sfx in (("float", "f32"), ("double", "f64")):
-        text += _HELPERS.replace("REAL_T", real).replace("SFX", sfx)
-        text += _function(f"{name}_fwd_{sfx}", real, sfx, body_f)
-        text += _function(f"{name}_bwd_{sfx}", real, sfx, body_b)
-    return text
-
-
-def _function(fname: str, real: str, sfx: str, body: list[str]) -> str:
-    lines = [f"void {fname}(int64_t T, int64_t B, int64_t N, void **p, const int64_t *pn, int kind, double slope, int nt) {{",
-             "    const int64_t M = B * N;"]
-    lines += ["    " + b for b in body]
-    lines.append("}")
-    return "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
-
-
-def _forward_body(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
-    """Pointers: I, tw, starts..., params..., OUT, saved windows..., then per start its window [T+1, M]
-    (kept) or its final value [M] (rolling)."""
-    start, params, saved = info["start"], info["params"], info["saved"]
-    S, P = len(start), len(params)
-    L = ["const REAL_T *I_w = (const REAL_T *)p[0]; const REAL_T *tw = (const REAL_T *)p[1];"]
-    L += [f"const REAL_T *S{j} = (const REAL_T *)p[{2 + j}];" for j in range(S)]
-    L += [f"const REAL_T *Q{j} = (const REAL_T *)p[{2 + S + j}];" for j in range(P)]
-    L += [f"REAL_T *OUT = (REAL_T *)p[{2 + S + P}];"]
-    L += [f"REAL_T *W{j} = (REAL_T *)p[{3 + S + P + j}];" for j in range(len(saved))]
-    L += [f"REAL_T *F{j} = (REAL_T *)p[{3 + S + P + len(saved) + j}];" for j in range(S)]
-    finals = {prog.start[v]: prog.final[v] for v in prog.state}
-    # blocks of BLK neurons: the time loop outside, the neurons inside (vectorised), the state in a local array
-    L += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t i0 = 0; i0 < M; i0 += BLK) {",
-          "    const int64_t i1 = i0 + BLK < M ? i0 + BLK : M;"]
-    L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
-    L += ["    for (int64_t i = i0; i < i1; i++) {"]
-    L += [f"        R{j}[i - i0] = S{j}[i];" for j in range(S)]
-    L += [f"        F{j}[i] = S{j}[i];" for j, v in enumerate(start) if v not in info["rolling"]]
-    L += ["    }", "    for (int64_t k = 0; k < T; k++) {"] + _step_prologue(params)
-    L += [f"            const REAL_T {v} = R{j}[i - i0];" for j, v in enumerate(start)]
-    L += ["            " + ln for ln in neuron_step_lines(prog, info, pr)]
-    L.append(f"            OUT[k * M + i] = {pr.sym(prog.out)};")
-    L += [f"            W{j}[k * M + i] = {pr.sym(x)};" for j, x in enumerate(saved)]
-    L += [f"            F{j}[(k + 1) * M + i] = {pr.sym(finals[v])};" for j, v in enumerate(start) if v not in info["rolling"]]
-    L += [f"            R{j}[i - i0] = {pr.sym(finals[v])};" for j, v in enumerate(start)]
-    L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
-    L += [f"        F{j}[i] = R{j}[i - i0];" for j, v in enumerate(start) if v in info["rolling"]]
-    L += ["    }", "}"]
-    return L
+    return render(TEMPLATES, "neuron_window.c.j2", w=w)
 
 
 def neuron_step_lines(prog: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
@@ -185,67 +154,6 @@ def neuron_adjoint_lines(prog: Any, plan: Any, start: list[str], pr: CPrinter, s
     if "I" not in {x for x, _, _ in plan.chain}:
         L.append(gi("(REAL_T)0"))
     return L, new_b
-
-
-def _step_prologue(params: list[str]) -> list[str]:
-    """The neuron loop inside step k: indices, parameters, this step's input current and time."""
-    return (["        for (int64_t i = i0; i < i1; i++) {", "            const int64_t n = i % N, b = i / N; (void)n; (void)b;"]
-            + [f"            const REAL_T P_{p} = Q{j}[pn[{j}] == 1 ? 0 : n];" for j, p in enumerate(params)]
-            + ["            const REAL_T I_in = I_w[k * M + i]; (void)I_in;",
-               "            const REAL_T t_now = tw[k * B + b]; (void)t_now;"])
-
-
-def _backward_body(prog: Any, plan: Any, info: dict[str, Any], pr: CPrinter) -> list[str]:
-    """Pointers: g_out, tw, OUT, I (or null), saved windows..., kept start windows..., params..., incoming bars of
-    the final states (or null)..., then g_I, kept bars [T, M]..., bars of the initial states [M]..."""
-    start, params, saved, kept = info["start"], info["params"], info["saved"], info["kept"]
-    kept_starts = [v for v in start if v not in info["rolling"]]
-    S, P, W, K = len(start), len(params), len(saved), len(kept)
-    o = 4 + W + len(kept_starts) + P + S
-    L = ["const REAL_T *G = (const REAL_T *)p[0]; const REAL_T *tw = (const REAL_T *)p[1];",
-         "const REAL_T *OUT = (const REAL_T *)p[2]; const REAL_T *I_w = (const REAL_T *)p[3];"]
-    L += [f"const REAL_T *W{j} = (const REAL_T *)p[{4 + j}];" for j in range(W)]
-    L += [f"const REAL_T *SW{j} = (const REAL_T *)p[{4 + W + j}];" for j in range(len(kept_starts))]
-    L += [f"const REAL_T *Q{j} = (const REAL_T *)p[{4 + W + len(kept_starts) + j}];" for j in range(P)]
-    L += [f"const REAL_T *GS{j} = (const REAL_T *)p[{4 + W + len(kept_starts) + P + j}];" for j in range(S)]
-    L += [f"REAL_T *GI = (REAL_T *)p[{o}];"]
-    L += [f"REAL_T *KB{j} = (REAL_T *)p[{o + 1 + j}];" for j in range(K)]
-    L += [f"REAL_T *BS{j} = (REAL_T *)p[{o + 1 + K + j}];" for j in range(S)]
-    L += ["#pragma omp parallel for num_threads(nt) schedule(static)", "for (int64_t i0 = 0; i0 < M; i0 += BLK) {",
-          "    const int64_t i1 = i0 + BLK < M ? i0 + BLK : M;"]
-    L += [f"    REAL_T R{j}[BLK];" for j in range(S)]
-    L += ["    for (int64_t i = i0; i < i1; i++) {"]
-    L += [f"        R{j}[i - i0] = GS{j} ? GS{j}[i] : 0;" for j in range(S)]
-    L += ["    }", "    for (int64_t k = T - 1; k >= 0; k--) {"] + _step_prologue(params)
-    L += [f"            const REAL_T b_{v} = R{j}[i - i0];" for j, v in enumerate(start)]
-    if info["out"] == "s":
-        L.append("            const REAL_T s_sp = OUT[k * M + i]; (void)s_sp;")
-    L += [f"            const REAL_T {pr.sym(x)} = W{j}[k * M + i]; (void){pr.sym(x)};" for j, x in enumerate(saved)]
-    L += [f"            const REAL_T {v} = SW{j}[k * M + i]; (void){v};" for j, v in enumerate(kept_starts)]
-    if info.get("arg_def") is not None:
-        L.append(f"            const REAL_T arg_ = {pr.top(info['arg_def'])}; (void)arg_;")
-    if info["out"] != "s" and info["out"] not in saved:  # the output window holds it
-        L.append(f"            const REAL_T {pr.sym(info['out'])} = OUT[k * M + i]; (void){pr.sym(info['out'])};")
-    seed_code = {"g_out[k]": "G[k * M + i]", **{f"b_{v}": f"b_{v}" for v in start}}
-    adj, new_b = neuron_adjoint_lines(prog, plan, start, pr, seed_code, lambda code: f"GI[k * M + i] = {code};")
-    L += ["            " + ln for ln in adj]
-    L += [f"            KB{j}[k * M + i] = {c}_bar;" for j, c in enumerate(kept)]
-    L += [f"            R{j}[i - i0] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for j, v in enumerate(start)]
-    L += ["        }", "    }", "    for (int64_t i = i0; i < i1; i++) {"]
-    L += [f"        BS{j}[i] = R{j}[i - i0];" for j in range(S)]
-    L += ["    }", "}"]
-    return _per_kind(L, info.get("kinds"))
-
-
-def _per_kind(lines: list[str], kinds: list[int] | None) -> list[str]:
-    """The loops once per surrogate kind (``SURRK`` -> ``surr<k>``), chosen by a switch outside them; only the
-    ``kinds`` compiled (the model's own and ``smooth``: ``Native.ok`` sends any other to the eager loops)."""
-    if not any("SURRK_" in ln for ln in lines):
-        return lines
-    out = ["switch (kind) {"]
-    for k in (kinds if kinds is not None else range(6)):
-        out += [f"case {k}: {{"] + ["    " + ln.replace("SURRK_", f"surr{k}_") for ln in lines] + ["    break;", "}"]
-    return out + ["default: break;", "}"]
 
 
 # ----------------------------------------------------------------------------------------------- rules
