@@ -18,7 +18,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from snnspec.codegen import Printer, render
+from snnspec.codegen import Printer, environment, render
 from snnspec.spec import scopes
 
 
@@ -203,18 +203,11 @@ def rule_forward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], fina
         writes[_level(scope[f])].append(f"{store(k, f, scope[f])} = {names[f]};")
     # values of the j level are needed inside the i loop: kept in arrays over j
     jvals = [ln.split(" = ")[0].split()[-1] for ln in levels["j"]]
-    body = [f"REAL_T *restrict A_{v} = S_{v};" for v in jvals]
-    body += levels["b"]
-    body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in levels["j"]]
-    body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + w for w in writes["j"]] + ["}"]
-    body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in levels["i"]] + ["    " + w for w in writes["i"]]
-    body += ["    #pragma omp simd", "    for (int64_t j = 0; j < Q; j++) {"]
-    body += [f"        const REAL_T {v}_j = A_{v}[j];" for v in jvals]
     inner = levels["ij"] + writes["ij"]
     for v in jvals:  # inside the innermost loop the j-level values come from their arrays
         inner = [re.sub(rf"\b{v}\b", f"{v}_j", ln) for ln in inner]
-    body += ["        " + ln for ln in inner] + ["    }", "}"] + writes["b"]
-    return body, jvals
+    n = {"jvals": jvals, "levels": levels, "writes": writes, "inner": inner}
+    return _KERNELS().forward_nest(n).splitlines(), jvals
 
 
 def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], finals: list[str]) -> str | None:
@@ -227,27 +220,14 @@ def rule_forward_source(name: str, prog: Any, inputs: list[str], scopes: dict[st
     if nest is None:
         return None
     lines, jvals = nest
-    n_ptr = n_in + len(finals)
-    # the typed restrict pointers are declared inside the parallel loop: OpenMP's outlined body would lose them
-    body = ["for (int64_t b = 0; b < B; b++) {"]
-    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
-    body += ["    " + ln for ln in lines] + ["}"]
-    # per-thread arrays over j, allocated once per call (an alloca inside the loop would grow the stack per row)
-    body = (["#pragma omp parallel num_threads(nt)", "{"]
-            + [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in jvals]
-            + ["    #pragma omp for schedule(static)"] + ["    " + ln for ln in body]
-            + [f"    free(S_{v});" for v in jvals] + ["}"])
-    return _rule_functions(f"{name}_fwd", body)
+    kernels = _KERNELS()
+    body = kernels.forward_body({"jvals": jvals, "n_ptr": n_in + len(finals), "nest": "\n".join(lines) + "\n"})
+    return str(kernels.functions(f"{name}_fwd", body))
 
 
-def _rule_functions(fname: str, body: list[str]) -> str:
-    """The function twice, float and double; ``rule_source`` puts the helpers in front."""
-    text = ""
-    for real, sfx in (("float", "f32"), ("double", "f64")):
-        lines = [f"void {fname}_{sfx}(int64_t B, int64_t P, int64_t Q, void **p, const int64_t *st, int nt) {{"]
-        lines += ["    " + ln for ln in body] + ["}"]
-        text += "\n".join(lines).replace("REAL_T", real).replace("SFX", sfx) + "\n"
-    return text
+def _KERNELS() -> Any:
+    """The macros of ``templates/rule_kernels.c.j2`` (``forward_nest``, ``backward_nest``, ``functions`` ...)."""
+    return environment(str(TEMPLATES)).get_template("rule_kernels.c.j2").module
 
 
 def rule_source(*functions: str | None) -> str | None:
@@ -328,29 +308,12 @@ def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], sav
 
     pbars = [(f"L_g_{ids[v]}", v, psize(v)) for v in bar_vars if v in param]
 
-    def simd(terms: list[str]) -> list[str]:
-        """``omp simd`` with the scalars the loop sums into; none if a parameter bar without j is summed there."""
-        targets = [t.split(" += ")[0] for t in terms]
-        if any(t.startswith("L_g_") and not t.endswith("j]") for t in targets):
-            return []
-        scalars = sorted({t for t in targets if not t.endswith("]")})
-        return [f"#pragma omp simd{' reduction(+:' + ', '.join(scalars) + ')' if scalars else ''}"]
-
-    body = [f"REAL_T *restrict A_{v} = S_{v};" for v in jvals + jbars]
-    body += L["b"] + init["b"]
-    body += ["for (int64_t j = 0; j < Q; j++) {"] + ["    " + ln for ln in L["j"]]
-    body += [f"    A_{v}[j] = {v};" for v in jvals] + ["    " + ln for ln in init["j"]] + ["}"]
-    body += ["for (int64_t i = 0; i < P; i++) {"] + ["    " + ln for ln in L["i"] + init["i"]]
-    # (no ``omp simd`` on this loop: measured slower than gcc's scalar code, 6.7 against 4.0 ms a step streaming
-    # from memory; in the group kernel, the row in cache, no faster either: 50-70 against 50-57 ms a backward)
-    body += ["    for (int64_t j = 0; j < Q; j++) {"] + [f"        const REAL_T {v} = A_{v}[j];" for v in jvals]
-    body += ["        " + ln for ln in L["ij"] + init["ij"] + T["ij"] + W["ij"]]
-    body += ["    }"] + ["    " + ln for ln in T["i"] + W["i"]] + ["}"]
-    body += simd([t for t in T["j"] if not t.startswith("A_")])
-    body += ["for (int64_t j = 0; j < Q; j++) {"] + [f"    const REAL_T {v} = A_{v}[j];" for v in jvals]
-    body += ["    " + ln for ln in T["j"] + W["j"]] + ["}"]
-    body += T["b"] + W["b"]
-    return body, jvals + jbars, pbars
+    # ``omp simd`` on the last j loop with the scalars it sums into; none if a parameter bar without j is summed there
+    targets = [t.split(" += ")[0] for t in T["j"] if not t.startswith("A_")]
+    simd = None if any(t.startswith("L_g_") and not t.endswith("j]") for t in targets) else \
+        sorted({t for t in targets if not t.endswith("]")})
+    n = {"arrays": jvals + jbars, "jvals": jvals, "L": L, "init": init, "T": T, "W": W, "simd": simd}
+    return _KERNELS().backward_nest(n).splitlines(), jvals + jbars, pbars
 
 
 def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[str, str], saved_outputs: list[str],
@@ -371,16 +334,7 @@ def rule_backward_source(name: str, prog: Any, inputs: list[str], scopes: dict[s
     if nest is None:
         return None
     lines, arrays, pbars = nest
-    n_ptr = n_in + n_so + len(seeds) + len(grads)
-    body = ["#pragma omp parallel num_threads(nt)", "{"]
-    body += [f"    REAL_T *restrict P{k} = (REAL_T *)p[{k}];" for k in range(n_ptr)]
-    body += [f"    REAL_T *restrict {buf} = (REAL_T *)calloc({size}, sizeof(REAL_T));" for buf, _, size in pbars]
-    body += [f"    REAL_T *S_{v} = (REAL_T *)malloc(sizeof(REAL_T) * Q);" for v in arrays]
-    body += ["    #pragma omp for schedule(static)", "    for (int64_t b = 0; b < B; b++) {"]
-    body += ["        " + ln for ln in lines] + ["    }"]
-    body += [f"    free(S_{v});" for v in arrays]
-    for buf, v, size in pbars:
-        body += ["    #pragma omp critical", "    {", f"        REAL_T *out = P{grad_ptr[v]};",
-                 f"        for (int64_t q = 0; q < {size}; q++) out[q] += {buf}[q];", "    }", f"    free({buf});"]
-    body += ["}"]
-    return _rule_functions(f"{name}_bwd", body)
+    kernels = _KERNELS()
+    body = kernels.backward_body({"n_ptr": n_in + n_so + len(seeds) + len(grads), "pbars": pbars, "arrays": arrays,
+                                  "grad_ptr": grad_ptr, "nest": "\n".join(lines) + "\n"})
+    return str(kernels.functions(f"{name}_bwd", body))
