@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from snnspec.backends.torch import native_source
+from snnspec.codegen import render
 from snnspec.backends.torch.native_source import CPrinter, _names
 from snnspec.spec import scopes
 
@@ -433,66 +434,49 @@ class _Printer:
 
     # -- the translation unit -----------------------------------------------------------------------
     def source(self) -> str:
+        """The translation unit (``templates/group.c.j2``): the step printers below fill its record."""
         self.arrays_f: dict[int, list[str]] = {}
         self.arrays_b: dict[int, list[str]] = {}
         self.arrays_i: dict[int, list[str]] = {}
         self.pbars: dict[int, list[tuple[str, str, int, int]]] = {}
-        # the entries of the state before and after the step, each through its own pointer: a frame's, or a
-        # row of the start or final state tensors (the first and last step read and write those directly)
-        fwd_step = ["static void step_fwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
-                    "                         REAL_T *const *in, REAL_T *const *out, int save) {",
-                    "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)save;"]
-        fwd_step += [f"    const REAL_T *restrict EI{e} = in[{e}]; REAL_T *restrict EO{e} = out[{e}]; (void)EI{e};" for e in range(len(self.off))]
-        rules_f = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
-        fwd_step += ["    " + ln for p in range(len(self.pops)) for ln in self._pop_forward(p)]
-        for d, dn in enumerate(self.dense):  # the delay state: this step's output of the source, for the next
-            if dn.delay:
-                fwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) EO{self.eidx[('d', d, 0)]}[i] = t->Y{dn.source}[i];")
-        fwd_step += ["    " + ln for ln in rules_f] + ["}"]
-        # inlined where called: a step_bwd called from both backwards and compiled once ran 3x slower (55 against 175 ms)
-        bwd_step = ["static inline __attribute__((always_inline)) void step_bwd_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
-                    "                         const REAL_T *restrict before, const REAL_T *restrict after, REAL_T *restrict bar) {",
-                    "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow; (void)after;"]
-        for p, pop in enumerate(self.pops):
-            bwd_step.append(f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;")
+        # the step printers first: they register the per-thread arrays and parameter bars the structs declare
+        rules_fwd = [ln for r in range(len(self.rules)) for ln in self._rule_forward(r)]
+        pops_fwd = [ln for p in range(len(self.pops)) for ln in self._pop_forward(p)]
+        delays_fwd = [f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) EO{self.eidx[('d', d, 0)]}[i] = t->Y{dn.source}[i];"
+                      for d, dn in enumerate(self.dense) if dn.delay]  # the delay state: this step's output, for the next
+        bwd_head = [f"    for (int64_t n = 0; n < {pop.N}; n++) t->YB{p}[n] = c->gout{p} ? c->gout{p}[(k * c->B + b) * {pop.N} + n] : 0;"
+                    for p, pop in enumerate(self.pops)]
         for d, dn in enumerate(self.dense):  # a delay state's final bar: its source's output at this step
             if dn.delay:  # (a plastic one's bar before the step is then summed from zero by its rule and current)
                 off = self.off[("d", d, 0)]
                 zero = f" bar[{off} + i] = 0;" if dn.plastic else ""
-                bwd_step.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{ t->YB{dn.source}[i] += bar[{off} + i];{zero} }}")
-        for r, rule in enumerate(self.rules):
-            bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) t->SPB{r}[i] = 0;")
-        for r in reversed(range(len(self.rules))):
-            bwd_step += ["    " + ln for ln in self._rule_backward(r)]
-        for p in reversed(range(len(self.pops))):
-            bwd_step += ["    " + ln for ln in self._pop_backward(p)]
-        for r, rule in enumerate(self.rules):
-            w = rule.src
-            if rule.src_pop is not None:
-                continue
-            bwd_step.append(f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{w}[(k * c->B + b) * {self.widths[w]} + i] += t->SPB{r}[i];")
-        bwd_step.append("}")
-        inv_step = []
+                bwd_head.append(f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{ t->YB{dn.source}[i] += bar[{off} + i];{zero} }}")
+        bwd_head += [f"    for (int64_t i = 0; i < {rule.P}; i++) t->SPB{r}[i] = 0;" for r, rule in enumerate(self.rules)]
+        rules_bwd = [ln for r in reversed(range(len(self.rules))) for ln in self._rule_backward(r)]
+        pops_bwd = [ln for p in reversed(range(len(self.pops))) for ln in self._pop_backward(p)]
+        bwd_tail = [f"    for (int64_t i = 0; i < {rule.P}; i++) c->gwin{rule.src}[(k * c->B + b) * {self.widths[rule.src]} + i] += t->SPB{r}[i];"
+                    for r, rule in enumerate(self.rules) if rule.src_pop is None]
+        rules_inv: list[str] = []
         if self.reversible:  # (a rule's inverse the printer cannot print: no reversed backward, the rest stands)
             try:
-                inv_rules = [ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)]
+                rules_inv = [ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)]
             except KeyError:
                 self.reversible = False
-        if self.reversible:
-            inv_step = ["static inline __attribute__((always_inline)) void step_inv_SFX(const struct ctx_SFX *c, struct tls_SFX *t, int64_t k, int64_t b,",
-                        "                         const REAL_T *restrict after, REAL_T *restrict before) {",
-                        "    const REAL_T tnow = c->tw[k * c->B + b]; (void)tnow;"]
-            inv_step += ["    " + ln for ln in inv_rules] + ["}"]
-
-        text = "#include <math.h>\n#include <stdint.h>\n#include <stdlib.h>\n#include <string.h>\n#include <tgmath.h>\n"
-        for real, sfx in (("float", "f32"), ("double", "f64")):
-            unit = [native_source._HELPERS]
-            for p, pop in enumerate(self.pops):  # the surrogate of population p: its model's kind, or smooth
-                unit.append(f"static inline REAL_T surrp{p}_SFX(int kind, REAL_T x, REAL_T slope) "
-                            f"{{ return kind == 3 ? surr3_SFX(x, slope) : surr{pop.kind}_SFX(x, slope); }}")
-            unit += self._structs() + self._frame_ptrs() + fwd_step + bwd_step + inv_step + self._kernels()
-            text += "\n".join(unit).replace("REAL_T", real).replace("SFX", sfx) + "\n"
-        return text
+        S = self.frame
+        g = {"name": self.name, "helpers": native_source._HELPERS, "pops": self.pops, "frame": S, "entries": len(self.off),
+             "small_size": self.small_size, "reversible": self.reversible, "structs": self._structs(),
+             "frame_ptrs": self._frame_ptrs(), "rules_fwd": rules_fwd, "pops_fwd": pops_fwd, "delays_fwd": delays_fwd,
+             "bwd_head": bwd_head, "rules_bwd": rules_bwd, "pops_bwd": pops_bwd, "bwd_tail": bwd_tail, "rules_inv": rules_inv,
+             "tls_alloc": self._tls_alloc(), "tls_free": self._tls_free(), "sum_bars": self._sum_bars(),
+             "ctx_fwd": self._ctx_init(self._fields_fwd()), "ctx_bwd": self._ctx_init(self._fields_bwd()),
+             "ctx_bwdr": self._ctx_init(self._fields_bwdr()),
+             "ptrs_start": self._tensor_ptrs("PS", "s", "sr"), "ptrs_final": self._tensor_ptrs("PF", "f", "fr"),
+             "gather_cp": self._gather(f"c.cp + (b * NS + k / K) * {S}", "src"),
+             "small_save": self._small("c.nf + (b * T + k) * NF", "src", True),
+             "small_restore": self._small("c.nf + (b * T + k) * NF", "before", False),
+             "load_cur": self._load_frame("cur", "s", "sr", False), "load_bar": self._load_frame("bar", "gf", "gfr", True),
+             "load_after": self._load_frame("after", "f", "fr", False), "store_bar": self._store_frame("bar", "gs", "gsr")}
+        return render(native_source.TEMPLATES, "group.c.j2", g=g)
 
     def _structs(self) -> list[str]:
         fields = list(dict.fromkeys(self._fields_fwd() + self._fields_bwd() + self._fields_bwdr()))
@@ -595,85 +579,6 @@ class _Printer:
             size = self._entry_size(key)
             L.append(f"memcpy(c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s} + b * {size}, {src} + {off}, sizeof(REAL_T) * {size});")
         return L
-
-    def _kernels(self) -> list[str]:
-        """The forward (rows in parallel, two frames used in turn; with ``cp`` it keeps each row's frame every K
-        steps) and the backward (checkpoints from ``cp`` or recomputed, then segment by segment backwards)."""
-        S, E = self.frame, len(self.off)
-        fwd = self._opening("fwd", self._fields_fwd(), f"const int64_t NS = (T + K - 1) / K, NF = {self.small_size}; (void)NF;")
-        fwd += [f"        REAL_T *PS[{E}], *PF[{E}], *PA[{E}], *PB[{E}];", "        frame_ptrs_SFX(fa, PA); frame_ptrs_SFX(fb, PB);",
-                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {"]
-        fwd += ["            " + ln for ln in self._tensor_ptrs("PS", "s", "sr") + self._tensor_ptrs("PF", "f", "fr")]
-        # the first step reads the start state's rows, the last writes the final state's: no copies in or out
-        fwd += ["            for (int64_t k = 0; k < T; k++) {",
-                "                REAL_T *const *src = k == 0 ? PS : (k % 2 ? PA : PB);",
-                "                REAL_T *const *dst = k == T - 1 ? PF : (k % 2 ? PB : PA);",
-                "                if (c.cp && k % K == 0) {"] + ["                    " + ln for ln in self._gather(f"c.cp + (b * NS + k / K) * {S}", "src")] + [
-                "                }",
-                "                if (c.nf) {"] + ["                    " + ln for ln in self._small("c.nf + (b * T + k) * NF", "src", True)] + [
-                "                }",
-                "                step_fwd_SFX(&c, &t, k, b, src, dst, 1);", "            }"]
-        fwd += ["        }", "        free(fa); free(fb);"] + ["        " + ln for ln in self._tls_free()] + ["    }", "}"]
-
-        bwd = self._opening("bwd", self._fields_bwd(), "const int64_t NS = (T + K - 1) / K;")
-        bwd += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-                f"        REAL_T *CPt = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (NS > 0 ? NS : 1));",
-                f"        REAL_T *SN = (REAL_T *)malloc(sizeof(REAL_T) * {S} * (K + 1));",
-                f"        REAL_T *PA[{E}], *PB[{E}], *QA[{E}], *QB[{E}];", "        frame_ptrs_SFX(fa, PA); frame_ptrs_SFX(fb, PB);",
-                "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
-                f"            REAL_T *CP = c.cp ? c.cp + b * NS * {S} : CPt;",
-                "            if (!c.cp) {  /* the checkpoints, recomputed from the start state */",
-                "                REAL_T *cur = fa, *nxt = fb, **pc = PA, **pn = PB;"]
-        bwd += ["                " + ln for ln in self._load_frame("cur", "s", "sr", False)]
-        bwd += ["                for (int64_t k = 0; k < (NS - 1) * K; k++) {",
-                f"                    if (k % K == 0) memcpy(CP + (k / K) * {S}, cur, sizeof(REAL_T) * {S});",
-                "                    step_fwd_SFX(&c, &t, k, b, pc, pn, 0);",
-                "                    REAL_T *sw = cur; cur = nxt; nxt = sw; REAL_T **pw = pc; pc = pn; pn = pw;", "                }",
-                f"                if (NS > 0) memcpy(CP + (NS - 1) * {S}, cur, sizeof(REAL_T) * {S});", "            }"]
-        bwd += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
-        bwd += ["            for (int64_t sg = NS - 1; sg >= 0; sg--) {",
-                "                const int64_t k0 = sg * K, k1 = k0 + K < T ? k0 + K : T;",
-                f"                memcpy(SN, CP + sg * {S}, sizeof(REAL_T) * {S});",
-                "                for (int64_t k = k0; k < k1; k++) {",
-                f"                    frame_ptrs_SFX(SN + (k - k0) * {S}, QA); frame_ptrs_SFX(SN + (k - k0 + 1) * {S}, QB);",
-                "                    step_fwd_SFX(&c, &t, k, b, QA, QB, 0);", "                }",
-                f"                for (int64_t k = k1 - 1; k >= k0; k--) step_bwd_SFX(&c, &t, k, b, SN + (k - k0) * {S}, SN + (k - k0 + 1) * {S}, bar);",
-                "            }"]
-        bwd += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
-        bwd += ["        }", "        free(fa); free(fb); free(bar); free(CPt); free(SN);"]
-        bwd += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
-        return fwd + bwd + (self._kernel_reversed() if self.reversible else [])
-
-    def _kernel_reversed(self) -> list[str]:
-        """The backward without replay: per row from the final frame, each step's synapse states before it from
-        those after it (``step_inv``), the rest of the frame from the small frames the forward saved (``nf``).
-        (The inverse inside the adjoint's loops, one pass over the synapses instead of two, was slower: 40.5
-        against 34 ms for SMA at B 256, T 30.)"""
-        S = self.frame
-        L = self._opening("bwdr", self._fields_bwdr(), f"(void)K; const int64_t NF = {self.small_size};")
-        L += [f"        REAL_T *bar = (REAL_T *)malloc(sizeof(REAL_T) * {S});",
-              "        #pragma omp for schedule(static)", "        for (int64_t b = 0; b < B; b++) {",
-              "            REAL_T *after = fa, *before = fb;"]
-        L += ["            " + ln for ln in self._load_frame("after", "f", "fr", False)]
-        L += ["            " + ln for ln in self._load_frame("bar", "gf", "gfr", True)]
-        L += ["            for (int64_t k = T - 1; k >= 0; k--) {"]
-        L += ["                " + ln for ln in self._small("c.nf + (b * T + k) * NF", "before", False)]
-        L += ["                step_inv_SFX(&c, &t, k, b, after, before);",
-              "                step_bwd_SFX(&c, &t, k, b, before, after, bar);",
-              "                REAL_T *sw = after; after = before; before = sw;", "            }"]
-        L += ["            " + ln for ln in self._store_frame("bar", "gs", "gsr")]
-        L += ["        }", "        free(fa); free(fb); free(bar);"]
-        L += ["        " + ln for ln in self._sum_bars()] + ["    }", "}"]
-        return L
-
-    def _opening(self, fname: str, fields: list[str], consts: str) -> list[str]:
-        """A kernel's head: signature, context from the pointers, the parallel region with each thread's scratch
-        arrays and two frames ``fa``, ``fb``."""
-        sig = "(int64_t T, int64_t B, int64_t K, void **p, const int64_t *kinds, const double *slopes, int nt)"
-        L = [f"void {self.name}_{fname}_SFX{sig} {{"] + ["    " + ln for ln in self._ctx_init(fields)]
-        L += [f"    {consts}", "    #pragma omp parallel num_threads(nt)", "    {"]
-        L += ["        " + ln for ln in self._tls_alloc()]
-        return L + [f"        REAL_T *fa = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame}), *fb = (REAL_T *)malloc(sizeof(REAL_T) * {self.frame});"]
 
     def _small(self, buf: str, frame: str, save: bool) -> list[str]:
         """Copy the entries that are not per synapse into the small frame ``buf`` from the entries' pointers
