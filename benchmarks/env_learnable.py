@@ -58,7 +58,13 @@ def train_cfg(init_std: float = 1.0, schedule: str = "adaptive", ppo: list[str] 
         key, sep, raw = item.partition("=")
         if not sep or key not in cfg["algorithm"]:
             raise SystemExit(f"--ppo {item}: expected KEY=VALUE with KEY one of {', '.join(sorted(cfg['algorithm']))}")
-        cfg["algorithm"][key] = yaml.safe_load(raw)
+        value, default = yaml.safe_load(raw), cfg["algorithm"][key]
+        if isinstance(default, (int, float)) and not isinstance(default, bool) and isinstance(value, str):
+            try:  # YAML reads 2e-3 (no dot) as a string
+                value = type(default)(float(value)) if isinstance(default, float) else int(value)
+            except ValueError:
+                raise SystemExit(f"--ppo {item}: expected a number for {key}") from None
+        cfg["algorithm"][key] = value
     return cfg
 
 
