@@ -295,6 +295,20 @@ class RuleAdjoint:
     grad_inputs: list[str]
     passthrough: dict[str, int]
 
+    @property
+    def state_scopes(self) -> list[str]:
+        """The scope of every start, in order (the rule's states, then dW's ``synapse``)."""
+        rule = self.prog.rule
+        return [rule.state[v].scope for v in rule.state] + ["synapse"]
+
+    def inverse(self) -> Any:
+        """The step run backwards for its per-synapse states (dW included), an ``expr.invert.Inverse``, or None
+        when some state cannot be recovered from the step's outputs (see ``expr/invert.py``)."""
+        from snnspec.expr.invert import invert_step
+
+        syn = [k for k, sc in enumerate(self.state_scopes) if sc == "synapse"]
+        return invert_step(self.prog.forward, self.inputs, [self.inputs[k] for k in syn], [self.final[k] for k in syn])
+
 
 def rule_adjoint(rule: RuleDef, rule_params: dict[str, Any], constants: dict[str, float]) -> RuleAdjoint:
     """The adjoint of one step of ``rule`` with ``constants`` inlined (see ``RuleAdjoint``)."""

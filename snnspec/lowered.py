@@ -10,6 +10,8 @@ The IR (``ir/``) is a graph; a backend needs tables. This module makes them, the
               which the generated functions inline; one generated function per (model, constants) "variant"
     routes    the slice of a module's output that feeds each rule modulator, with the modulator's scope
     essential the modules the dynamics need (they feed a population or a modulator), not only an output
+    window    the window plan: the schedule's tasks split into those evaluated over a whole window at once
+              before the stepped group, the group (stepped), and those batched again after it
 
 A backend adds its own annotations (the fixed backend a format per tensor and state) and prints.
 """
@@ -25,6 +27,7 @@ import networkx as nx
 
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import InputNode, ModuleNode, PopulationNode, ProjectionEdge, RouteEdge
+from snnspec.ir.passes import Task, task_graph
 from snnspec.spec import scopes
 from snnspec.spec.check import ParamDef
 
@@ -83,6 +86,48 @@ class Route:
     lo: int
     hi: int
     index: str
+
+
+@dataclass(frozen=True)
+class WindowPlan:
+    """The schedule's tasks in three runs, each in schedule order: ``before`` and ``after`` the stepped
+    ``group`` a backend may evaluate over a whole window at once (one matrix multiply for all steps); the group
+    must step, because its tasks read what its own plasticity or delays wrote in an earlier step."""
+
+    before: list[Task]
+    group: list[Task]
+    after: list[Task]
+
+
+def window_plan(ir: IR, batched: bool = True) -> WindowPlan:
+    """The group holds every population with a plastic or delayed input, every plasticity task, the sources
+    of delayed projections, and whatever lies on a path between two of them. ``batched=False`` steps
+    everything (a plain stepped reference)."""
+    tg = task_graph(ir)
+    order = [Task(s["op"], s.get("name") or s.get("projection")) for s in ir.schedule if s["op"] != "store_delayed"]
+    if not batched:
+        return WindowPlan([], order, [])
+    stepped: set[Task] = set()
+    for e in ir.projections():
+        if e.plastic:
+            stepped |= {Task("population", e.target), Task("plasticity", e.name)}
+        if e.delay:
+            stepped.add(Task("population", e.target))
+            kind = ir.node(e.source).kind
+            if kind in ("population", "module"):
+                stepped.add(Task(kind, e.source))
+    changed = True
+    while changed and stepped:
+        changed = False
+        for n in tg.nodes:
+            if n in stepped:
+                continue
+            if nx.ancestors(tg, n) & stepped and nx.descendants(tg, n) & stepped:
+                stepped.add(n)
+                changed = True
+    after = {n for s in stepped for n in nx.descendants(tg, s)} - stepped
+    return WindowPlan([n for n in order if n not in stepped and n not in after], [n for n in order if n in stepped],
+                      [n for n in order if n in after])
 
 
 @dataclass

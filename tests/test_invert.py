@@ -12,7 +12,7 @@ from conftest import SPECS
 from snnspec import lowered
 from snnspec.codegen import rule_adjoint
 from snnspec.expr.evaluate import evaluate
-from snnspec.expr.invert import Inverse, invert_step
+from snnspec.expr.invert import Inverse
 from snnspec.ir.build import build_ir
 
 RULE = """snnspec: 1
@@ -53,14 +53,11 @@ def _parts(path: Path, projection: str) -> dict:
     """The rule step's program and its inputs and finals, from the backend-independent adjoint analysis."""
     e = next(e for e in build_ir(path).projections() if e.name == projection)
     adj = rule_adjoint(e.rule, e.rule_params, lowered.constants(e.rule_params))
-    return {"prog": adj.prog, "inputs": adj.inputs, "finals": adj.final,
-            "state_scopes": [e.rule.state[v].scope for v in e.rule.state] + ["synapse"]}
+    return {"prog": adj.prog, "inputs": adj.inputs, "finals": adj.final, "state_scopes": adj.state_scopes, "adjoint": adj}
 
 
 def _inverse(parts: dict) -> Inverse | None:
-    syn = [k for k, sc in enumerate(parts["state_scopes"]) if sc == "synapse"]
-    return invert_step(parts["prog"].forward, parts["inputs"], [parts["inputs"][k] for k in syn],
-                       [parts["finals"][k] for k in syn])
+    return parts["adjoint"].inverse()
 
 
 def _rule(tmp_path: Path, *updates: str) -> Inverse | None:

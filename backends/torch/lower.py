@@ -1,6 +1,6 @@
 """Lower the graph IR to the Torch backend: a template context, rendered to one readable Python module.
 
-``run`` of a window splits the schedule in three (see :func:`partition`): tasks *before* the stepped group
+``run`` of a window splits the schedule in three (the window plan, :func:`snnspec.lowered.window_plan`): tasks *before* the stepped group
 are evaluated time-batched (one matrix multiply over the window; neuron recurrences by a generated
 autograd Function whose backward is the symbolic adjoint), the *group* (populations behind plastic or
 delayed projections, and the plasticity itself) steps, checkpointed in segments, and the tasks *after* it
@@ -14,15 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
 from snnspec import lowered
 from snnspec.backends.torch import native_source
 from snnspec.backends.torch.native import KINDS
 from snnspec.codegen import NeuronProgram, Printer, neuron_program, render, rule_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
-from snnspec.ir.passes import Task, task_graph
+from snnspec.ir.passes import Task
 from snnspec.spec.check import NeuronDef
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -486,7 +484,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "prog": prog, "inputs": inputs, "scopes": scopes, "finals": final, "saved_outputs": saved_outputs,
         "recompute": recompute, "adjoint": lines, "seeds": seeds, "grads": grad_inputs, "passthrough": list(passthrough),
         "params": [("W0", "ij")] + [(p, scopes[p]) for p in params],
-        "state_scopes": [e.rule.state[v].scope for v in e.rule.state] + ["synapse"],
+        "state_scopes": adj.state_scopes, "rule_adjoint": adj,
     }
     return {
         "native_parts": parts,
@@ -567,38 +565,6 @@ def _factors(node: Any) -> list[Any]:
     return [node]
 
 
-# ------------------------------------------------------------------------------------- partition
-def partition(ir: IR, batched: bool = True) -> tuple[list[Task], list[Task], list[Task]]:
-    """Split the schedule's tasks into (before, group, after): the group holds every population with a
-    plastic or delayed input, every plasticity task, sources of delayed projections, and whatever lies on
-    a path between two of them. ``batched=False`` steps everything (the plain-autograd reference)."""
-    tg = task_graph(ir)
-    order = [Task(s["op"], s.get("name") or s.get("projection")) for s in ir.schedule if s["op"] != "store_delayed"]
-    if not batched:
-        return [], order, []
-    stepped: set[str] = set()
-    for e in ir.projections():
-        if e.plastic:
-            stepped |= {Task("population", e.target), Task("plasticity", e.name)}
-        if e.delay:
-            stepped.add(Task("population", e.target))
-            kind = ir.node(e.source).kind
-            if kind in ("population", "module"):
-                stepped.add(Task(kind, e.source))
-    changed = True
-    while changed and stepped:
-        changed = False
-        for n in tg.nodes:
-            if n in stepped:
-                continue
-            if nx.ancestors(tg, n) & stepped and nx.descendants(tg, n) & stepped:
-                stepped.add(n)
-                changed = True
-    after = {n for s in stepped for n in nx.descendants(tg, s)} - stepped
-    before = [n for n in order if n not in stepped and n not in after]
-    return before, [n for n in order if n in stepped], [n for n in order if n in after]
-
-
 # ------------------------------------------------------------------------------------------ network
 @dataclass
 class _Net:
@@ -642,7 +608,8 @@ def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:
     net.state = [{"name": v.name, "shape": v.shape, "init": v.init} for v in low.state]
     synapse_state = low.synapse_state
 
-    before, group, after = partition(ir, batched)
+    plan = lowered.window_plan(ir, batched)
+    before, group, after = plan.before, plan.group, plan.after
     # in schedule order (a set here made the generated code depend on PYTHONHASHSEED)
     in_group = list(dict.fromkeys(t.name for t in group if t.kind != "plasticity"))
     routes = low.routes
@@ -899,7 +866,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
             name=e.name, P=e.pre, Q=e.post, pop=pop_names.index(e.target), src=-1 if inside else win(e.source),
             grads=grads, mods=mods, **program, src_pop=pop_names.index(e.source) if inside else None,
             src_delay=next((d for d, dn in enumerate(dense) if dn.name == e.name), None) if e.delay else None,
-            inverse=_inverse(parts)))
+            inverse=parts["rule_adjoint"].inverse()))
         rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
         rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
     source = ng.group_source("group", gpops, grules, widths, dense)
@@ -926,16 +893,6 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     ready = [f"self.sg({m!r})[0]" for m in models]
     tensors = windows + [q for qs in qparams + rparams for q in qs] + dense_w + [s for ss in pstates + rstates for s in ss] + dstates
     return {"source": source, "layout": layout, "lines": lines, "ready": f"[{', '.join(ready)}], {', '.join(tensors)}"}
-
-
-def _inverse(parts: dict[str, Any]) -> Any:
-    """The rule step run backwards for its per-synapse states (dW included), or None (snnspec.expr.invert)."""
-    from snnspec.expr.invert import invert_step
-
-    n = len(parts["state_scopes"])
-    syn = [k for k, sc in enumerate(parts["state_scopes"]) if sc == "synapse"]
-    return invert_step(parts["prog"].forward, parts["inputs"], [parts["inputs"][k] for k in syn],
-                       [parts["finals"][k] for k in syn]) if n else None
 
 
 def _ident(expr: str) -> str:
