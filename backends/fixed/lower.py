@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from snnspec import lowered
+from snnspec.backends.fixed.records import FixedNeuron, FixedRule
 from snnspec.codegen import Printer, neuron_program, render, rule_program
 from snnspec.errors import SpecError  # noqa: F401  (raised through SourceFile.error)
 from snnspec.expr.evaluate import evaluate
@@ -555,7 +556,7 @@ def param_bound(p: Any, fan_in: int = 1) -> float:
 
 
 def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, in_fmt: Fmt | None,
-                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt], site_base: int = 0, located: Any = None) -> dict[str, Any]:
+                   fmts: dict[str, Fmt], pfmts: dict[str, Fmt], site_base: int = 0, located: Any = None) -> FixedNeuron:
     model = pop.model
     consts = constants_of(pop.params)
     prog = neuron_program(model, with_adjoint=False, constants=consts)
@@ -603,25 +604,25 @@ def neuron_context(pop: PopulationNode, prof: Profile, mode: str, variant: str, 
                 lines += pr.flush()
                 lines.append(f"{a.target} = {v.code}")
                 env[a.target] = Val(a.target, v.frac, v.mag, v.scope)
-    return {
-        "name": variant,
-        "model": model.name,
-        "doc": model.doc.strip().replace("\n", " "),
-        "equations": [e.text for e in model.update],
-        "constants": consts,
-        "formats": {v: f.to_dict() for v, f in fmts.items()},
-        "start": [prog.start[v] for v in model.state],
-        "final": [prog.final[v] for v in model.state],
-        "params": [mangle(p) for p in prog.params],
-        "out": prog.out,
-        "lines": lines,
-        "tables": tables,
-    }
+    return FixedNeuron(
+        name=variant,
+        model=model.name,
+        doc=model.doc.strip().replace("\n", " "),
+        equations=[e.text for e in model.update],
+        constants=consts,
+        formats={v: f.to_dict() for v, f in fmts.items()},
+        start=[prog.start[v] for v in model.state],
+        final=[prog.final[v] for v in model.state],
+        params=[mangle(p) for p in prog.params],
+        out=prog.out,
+        lines=lines,
+        tables=tables,
+    )
 
 
 def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts: dict[str, Fmt],
                  pfmts: dict[str, Fmt], wfmt: Fmt | None, spre: Val | None, spost: Val | None,
-                 mfmts: dict[str, Fmt], site_base: int, located: Any = None) -> dict[str, Any]:
+                 mfmts: dict[str, Fmt], site_base: int, located: Any = None) -> FixedRule:
     rule = e.rule
     assert rule is not None
     consts = constants_of(e.rule_params)
@@ -670,22 +671,22 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
                 lines.append(f"{name} = {v.code}")
                 env[a.target] = Val(name, v.frac, v.mag, v.scope)
         sites = pr.sites
-    return {
-        "name": variant,
-        "rule": rule.name,
-        "doc": rule.doc.strip().replace("\n", " "),
-        "equations": [q.eq.text for q in rule.update],
-        "schedules": {k: str(v) for k, v in rule.schedules.items()},
-        "constants": consts,
-        "formats": {**{v: f.to_dict() for v, f in fmts.items()}, **({"W": wfmt.to_dict()} if wfmt else {})},
-        "start": [prog.start[v] for v in rule.state] + [prog.start["W"]],
-        "final": [prog.final[v] for v in rule.state] + [prog.weight],
-        "modulators": [mangle(m) for m in rule.modulators],
-        "params": [mangle(p) for p in rule.params if p not in consts],
-        "lines": lines,
-        "tables": tables,
-        "sites": sites,
-    }
+    return FixedRule(
+        name=variant,
+        rule=rule.name,
+        doc=rule.doc.strip().replace("\n", " "),
+        equations=[q.eq.text for q in rule.update],
+        schedules={k: str(v) for k, v in rule.schedules.items()},
+        constants=consts,
+        formats={**{v: f.to_dict() for v, f in fmts.items()}, **({"W": wfmt.to_dict()} if wfmt else {})},
+        start=[prog.start[v] for v in rule.state] + [prog.start["W"]],
+        final=[prog.final[v] for v in rule.state] + [prog.weight],
+        modulators=[mangle(m) for m in rule.modulators],
+        params=[mangle(p) for p in rule.params if p not in consts],
+        lines=lines,
+        tables=tables,
+        sites=sites,
+    )
 
 
 # ------------------------------------------------------------------------------------------ network
@@ -788,7 +789,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         sf, pf, mf = rule_fmts[e.name]
         rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], _val_of(out_fmt[e.source], "s_pre"),
                                   _val_of(out_fmt[e.target], "s_post"), mf, site_base, located=ir.spec.rules.get(e.rule.name))
-        site_base += rules[key]["sites"] + 1000
+        site_base += rules[key].sites + 1000
 
     # the step, in schedule order
     body: list[dict[str, Any]] = []  # task records, printed by templates/tasks.py.j2
@@ -895,7 +896,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         else:
             outputs[oname] = f"rt.dequantise({local(node)}, {out_fmt[node].frac})"
     prof.check_variables()
-    all_tables = [t for n in neurons.values() for t in n["tables"]] + [t for r in rules.values() for t in r["tables"]]
+    all_tables = [t for n in neurons.values() for t in n.tables] + [t for r in rules.values() for t in r.tables]
     meta = {
         "name": ir.name,
         "mode": mode,

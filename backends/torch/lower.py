@@ -17,6 +17,7 @@ from typing import Any
 from snnspec import lowered
 from snnspec.backends.torch import native_source
 from snnspec.backends.torch.native import KINDS
+from snnspec.backends.torch.records import NeuronKernel, RuleKernel
 from snnspec.codegen import NeuronProgram, Printer, neuron_program, render, rule_adjoint
 from snnspec.ir.build import IR
 from snnspec.ir.nodes import PopulationNode, ProjectionEdge
@@ -109,7 +110,7 @@ def constants_of(pop: PopulationNode) -> dict[str, float]:
 
 
 def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, constants: dict[str, float] | None = None,
-                   variant: str | None = None) -> dict[str, Any]:
+                   variant: str | None = None) -> NeuronKernel:
     prog: NeuronProgram = neuron_program(model, learnable=learnable, detach_reset=False if exact else None,
                                          constants=constants)
     plan = prog.adjoint_plan
@@ -230,41 +231,41 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
         source = native_source.window_source(f"neuron_{variant or model.name}", prog, info)
         native_kinds = info["kinds"] if source is not None and "switch (kind)" in source else None
     uses_t = any("t" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind != "spike")
-    return {
-        "name": variant or model.name,
-        "uses_t": uses_t,
-        "model": model.name,
-        "constants": constants or {},
-        "doc": model.doc.strip().replace("\n", " "),
-        "equations": [e.text for e in model.update],
-        "params": [mangle(p) for p in params],
-        "state": prog.state,
-        "start": start,
-        "final": [prog.final[v] for v in prog.state],
-        "out": prog.out,
-        "spiking": model.spiking,
-        "strict": bool(model.spike.strict) if model.spike else False,
-        "forward": fwd,
-        "forward_window": fwin,
-        "rolling": rolling,
-        "native": source,
-        "native_kinds": native_kinds,
-        "reads_input": bool(re.search(r"\bI_w\b", read_back + " ".join(c or "" for _, c in param_grads))),
-        "uses_s_det": uses_s_det,
-        "saved": saved,
-        "partials": partials,
-        "chain": chain["lines"],
-        "chain_prelude": chain["prelude"],
-        "chain_epilogue": chain["epilogue"],
-        "kept": plan.kept_bars,
-        "zero_starts": [v for v in start if v not in in_chain],
-        "input_in_chain": "I" in in_chain,
-        "param_grads": param_grads,
-        "param_partials": param_partials,
-        "surrogate": (model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
-        "program": prog,
-        "native_info": info if source is not None else None,
-    }
+    return NeuronKernel(
+        name=variant or model.name,
+        uses_t=uses_t,
+        model=model.name,
+        constants=constants or {},
+        doc=model.doc.strip().replace("\n", " "),
+        equations=[e.text for e in model.update],
+        params=[mangle(p) for p in params],
+        state=prog.state,
+        start=start,
+        final=[prog.final[v] for v in prog.state],
+        out=prog.out,
+        spiking=model.spiking,
+        strict=bool(model.spike.strict) if model.spike else False,
+        forward=fwd,
+        forward_window=fwin,
+        rolling=rolling,
+        native=source,
+        native_kinds=native_kinds,
+        reads_input=bool(re.search(r"\bI_w\b", read_back + " ".join(c or "" for _, c in param_grads))),
+        uses_s_det=uses_s_det,
+        saved=saved,
+        partials=partials,
+        chain=chain["lines"],
+        chain_prelude=chain["prelude"],
+        chain_epilogue=chain["epilogue"],
+        kept=plan.kept_bars,
+        zero_starts=[v for v in start if v not in in_chain],
+        input_in_chain="I" in in_chain,
+        param_grads=param_grads,
+        param_partials=param_partials,
+        surrogate=(model.spike.surrogate, model.spike.slope) if model.spike else ("fast_sigmoid", 1.0),
+        program=prog,
+        native_info=info if source is not None else None,
+    )
 
 
 def stateless_changed(model: NeuronDef, constants: dict[str, float]) -> set[str] | None:
@@ -417,7 +418,7 @@ def rule_constants(e: ProjectionEdge) -> dict[str, float]:
     return lowered.constants(e.rule_params)
 
 
-def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any]:
+def rule_context(e: ProjectionEdge, variant: str | None = None) -> RuleKernel:
     assert e.rule is not None
     consts = rule_constants(e)
     adj = rule_adjoint(e.rule, e.rule_params, consts)
@@ -486,33 +487,33 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> dict[str, Any
         "params": [("W0", "ij")] + [(p, scopes[p]) for p in params],
         "state_scopes": adj.state_scopes, "rule_adjoint": adj,
     }
-    return {
-        "native_parts": parts,
-        "native": native_src,
-        "native_bwd": native_bwd,
-        "out_scopes": out_scopes,
-        "pre": e.pre,
-        "post": e.post,
-        "grads_plain": grads_plain,
-        "inputs": [pr.sym(x) for x in inputs],
-        "n_inputs": len(inputs),
-        "adjoint": adjoint,
-        "grads": grads,
-        "seed_finals": [(pr.sym(f), i, pr.sym(start[i])) for i, f in enumerate(final) if f in live],
-        "saved_outputs": [pr.sym(f) for f in saved_outputs],
-        "recompute": [{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in recompute],
-        "name": variant or e.rule.name,
-        "constants": consts,
-        "doc": e.rule.doc.strip().replace("\n", " "),
-        "start": [prog.start[v] for v in e.rule.state] + ["dW__0"],
-        "state": list(e.rule.state),
-        "modulators": [mangle(m) for m in e.rule.modulators],
-        "params": [mangle(p) for p in e.rule.params if p not in consts],
-        "forward": [{"target": a.target if "__" in a.target else mangle(a.target), "code": _sum_of_products(pr, a.expr)}
+    return RuleKernel(
+        native_parts=parts,
+        native=native_src,
+        native_bwd=native_bwd,
+        out_scopes=out_scopes,
+        pre=e.pre,
+        post=e.post,
+        grads_plain=grads_plain,
+        inputs=[pr.sym(x) for x in inputs],
+        n_inputs=len(inputs),
+        adjoint=adjoint,
+        grads=grads,
+        seed_finals=[(pr.sym(f), i, pr.sym(start[i])) for i, f in enumerate(final) if f in live],
+        saved_outputs=[pr.sym(f) for f in saved_outputs],
+        recompute=[{"target": a.target if "__" in a.target else mangle(a.target), "code": pr(a.expr)} for a in recompute],
+        name=variant or e.rule.name,
+        constants=consts,
+        doc=e.rule.doc.strip().replace("\n", " "),
+        start=[prog.start[v] for v in e.rule.state] + ["dW__0"],
+        state=list(e.rule.state),
+        modulators=[mangle(m) for m in e.rule.modulators],
+        params=[mangle(p) for p in e.rule.params if p not in consts],
+        forward=[{"target": a.target if "__" in a.target else mangle(a.target), "code": _sum_of_products(pr, a.expr)}
                     for a in prog.forward],
-        "final": [prog.final[v] for v in e.rule.state] + [prog.weight],
-        "equations": [q.eq.text for q in e.rule.update],
-    }
+        final=[prog.final[v] for v in e.rule.state] + [prog.weight],
+        equations=[q.eq.text for q in e.rule.update],
+    )
 
 
 def _monomials(node: Any) -> list[tuple[float, list[Any]]] | None:
@@ -781,8 +782,8 @@ def _width(ir: IR, node: str) -> int:
     return n.size * n.history if n.kind == "input" else n.size
 
 
-def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str, Any], neurons: dict[str, dict[str, Any]],
-                 rules: dict[str, dict[str, Any]], window_of: Any) -> dict[str, Any] | None:
+def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str, Any], neurons: dict[str, NeuronKernel],
+                 rules: dict[str, RuleKernel], window_of: Any) -> dict[str, Any] | None:
     """The stepped group as one native kernel (native_group.py), or None where it does not apply: the group holds
     only populations and rules, a population's inputs come from outside the group (plastic or not, no delay) or
     from a population of the group (plastic or not, delayed or not), its model prints as C, every rule prints as C
@@ -808,7 +809,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
     for name in pop_names:
         pop = ir.node(name)
         ctx = neurons[name]
-        if ctx["native_info"] is None:
+        if ctx.native_info is None:
             return None
         terms, biases = [], []
         for e in projs:
@@ -817,7 +818,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
             inside = e.source in in_group
             if (inside and e.source not in pop_names) or (e.delay and not inside):
                 return None  # a module in the group or a delayed input
-            if e.plastic and (e.density < 1.0 or rules[e.name]["native_parts"] is None):
+            if e.plastic and (e.density < 1.0 or rules[e.name].native_parts is None):
                 return None
             b = f'P["{e.name}__b"]' if e.bias else None
             if inside and not e.plastic:  # between populations of the group: in the kernel
@@ -834,10 +835,10 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
                     dstates.append(f'st["{e.name}__delay"]')
             else:
                 terms.append(f'{window_of(e.source)} @ P["{e.name}__W"]' + (f" + {b}" if b else ""))
-        prog = ctx["program"]
+        prog = ctx.program
         params = [(q, pop.size if pop.params[q].scope == "neuron" else 1) for q in prog.params]
         kind = KINDS[pop.model.spike.surrogate] if pop.model.spike else KINDS["fast_sigmoid"]
-        gpops.append(ng.GroupPop(name, pop.size, prog, ctx["native_info"], params, kind))
+        gpops.append(ng.GroupPop(name, pop.size, prog, ctx.native_info, params, kind))
         iext.append(" + ".join((terms or [f"tw.new_zeros((T, tw.shape[1], {pop.size}))"]) + biases))
         qparams.append([f'P["{name}__{q}"]' for q, _ in params])
         pstates.append([f'st["{name}__{v}"]' for v in pop.model.state])
@@ -847,7 +848,7 @@ def _fused_group(ir: IR, group: list[str], in_group: set[str], routes: dict[str,
         if t.kind != "plasticity":
             continue
         e = next(x for x in projs if x.name == t.name)
-        parts = rules[e.name]["native_parts"]
+        parts = rules[e.name].native_parts
         assert e.rule is not None and parts is not None
         mods = {}
         for m, index in e.rule.modulators.items():
