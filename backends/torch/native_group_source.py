@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from snnspec.backends.torch import native_source
-from snnspec.codegen import render
+from snnspec.codegen import environment, render
 from snnspec.backends.torch.native_source import CPrinter, _names
 from snnspec.spec import scopes
 
@@ -71,6 +71,11 @@ class GroupDense:
     source: int
     delay: bool
     plastic: bool = False  # the delay state of a delayed plastic projection (its current is the rule's)
+
+
+def _GROUP_POP() -> Any:
+    """The macros of ``templates/group_pop.c.j2`` (``forward``, ``backward``: one population's part of a step)."""
+    return environment(str(native_source.TEMPLATES)).get_template("group_pop.c.j2").module
 
 
 def _size(scope: str, P: int, Q: int) -> int:
@@ -200,49 +205,34 @@ class _Printer:
         return f
 
     # -- one step forward ---------------------------------------------------------------------------
-    def _pop_forward(self, p: int) -> list[str]:
+    def _pop_record(self, p: int, forward: bool) -> dict[str, Any]:
+        """Population p's part of the step for ``templates/group_pop.c.j2``: sizes, the projections into it from
+        the group and where their values are, the neuron step's lines."""
         pop = self.pops[p]
-        prog, info = pop.prog, pop.info
-        pr = CPrinter(_names(prog, info["params"]))
-        row = f"(k * c->B + b) * {pop.N}"
-        L = ["{", f"    const int kind = c->kind[{p}]; const REAL_T slope = (REAL_T)c->slope[{p}]; (void)kind; (void)slope;",
-             f"    REAL_T *restrict Ic = t->I{p};", f"    const REAL_T *restrict iext = c->iext{p} + {row};",
-             f"    for (int64_t n = 0; n < {pop.N}; n++) Ic[n] = iext[n];"]
+        prog = pop.prog
+        pr = CPrinter(_names(prog, pop.info["params"]))
+        plastic = []
         for r, rule in enumerate(self.rules):
-            if rule.pop != p:
-                continue
-            L += [f"    {{ /* s_pre . dW of {rule.name} */",
-                  f"        const REAL_T *restrict s = {self._pre(rule, forward=True)};",
-                  f"        const REAL_T *restrict dW = EI{self.eidx[('r', r, len(rule.state_scopes) - 1)]};",
-                  f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
-                  "            const REAL_T si = s[i];",
-                  "            if (si == 0) continue;",
-                  f"            const REAL_T *restrict row = dW + i * {rule.Q};",
-                  f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
-                  "            #pragma omp simd",
-                  f"            for (int64_t j = 0; j < {rule.Q}; j++) Ic[j] += si * {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'};",
-                  "        }", "    }"]
+            if rule.pop == p:
+                last = len(rule.state_scopes) - 1
+                plastic.append({"name": rule.name, "r": r, "P": rule.P, "Q": rule.Q, "w0": rule.src_pop is not None,
+                                "pre": self._pre(rule, forward), "entry": self.eidx[("r", r, last)],
+                                "off": self.off[("r", r, last)], "pre_bar": self._pre_bar(r)})
+        dense = []
         for d, dn in enumerate(self.dense):  # s . W of a projection from a population of the group
-            if dn.target != p or dn.plastic:
-                continue
-            src = f"EI{self.eidx[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}"
-            L += [f"    {{ /* {'the delayed ' if dn.delay else ''}{dn.name} */", f"        const REAL_T *restrict s = {src};",
-                  f"        for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
-                  "            const REAL_T si = s[i];", "            if (si == 0) continue;",
-                  f"            const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "            #pragma omp simd",
-                  f"            for (int64_t j = 0; j < {pop.N}; j++) Ic[j] += si * row[j];", "        }", "    }"]
-        L += [f"    const REAL_T *restrict R{s} = EI{self.eidx[('p', p, s)]};" for s in range(len(prog.state))]
-        L += [f"    REAL_T *restrict O{s} = EO{self.eidx[('p', p, s)]};" for s in range(len(prog.state))]
-        L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
-        L += [f"        const REAL_T {prog.start[v]} = R{s}[n];" for s, v in enumerate(prog.state)]
-        L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
-        L += ["        const REAL_T I_in = Ic[n]; const REAL_T t_now = tnow; (void)t_now;"]
-        L += ["        " + ln for ln in native_source.neuron_step_lines(prog, info, pr)]
-        L += [f"        t->Y{p}[n] = {pr.sym(prog.out)};"]
-        L += [f"        if (save) {{ c->out{p}[{row} + n] = {pr.sym(prog.out)}; c->itot{p}[{row} + n] = I_in; }}"]
-        L += [f"        O{s}[n] = {pr.sym(prog.final[v])};" for s, v in enumerate(prog.state)]
-        L += ["    }", "}"]
-        return L
+            if dn.target == p and not dn.plastic:
+                dense.append({"name": dn.name, "d": d, "delay": dn.delay, "M": self.pops[dn.source].N,
+                              "src": f"EI{self.eidx[('d', d, 0)]}" if dn.delay else f"t->Y{dn.source}",
+                              "dst": f"bar[{self.off[('d', d, 0)]} + i] =" if dn.delay else f"t->YB{dn.source}[i] +="})
+        return {"p": p, "N": pop.N, "row": f"(k * c->B + b) * {pop.N}", "pr": pr, "plastic": plastic, "dense": dense,
+                "start": [prog.start[v] for v in prog.state], "final": [pr.sym(prog.final[v]) for v in prog.state],
+                "params": [(q, j, size == 1) for j, (q, size) in enumerate(pop.params)],
+                "entries": [self.eidx[("p", p, s)] for s in range(len(prog.state))],
+                "offsets": [self.off[("p", p, s)] for s in range(len(prog.state))],
+                "step": native_source.neuron_step_lines(prog, pop.info, pr), "out": pr.sym(prog.out)}
+
+    def _pop_forward(self, p: int) -> list[str]:
+        return str(_GROUP_POP().forward(self._pop_record(p, True))).split("\n")
 
     def _rule_forward(self, r: int) -> list[str]:
         rule = self.rules[r]
@@ -382,55 +372,18 @@ class _Printer:
         return L
 
     def _pop_backward(self, p: int) -> list[str]:
-        pop = self.pops[p]
-        prog, info = pop.prog, pop.info
+        x = self._pop_record(p, False)
+        prog, pr = self.pops[p].prog, x["pr"]
         plan = prog.adjoint_plan
-        pr = CPrinter(_names(prog, info["params"]))
-        start = [prog.start[v] for v in prog.state]
-        row = f"(k * c->B + b) * {pop.N}"
-        L = ["{", f"    const int kind = c->kind[{p}]; const REAL_T slope = (REAL_T)c->slope[{p}]; (void)kind; (void)slope;",
-             f"    REAL_T *restrict IB = t->IB{p};"]
-        L += [f"    const REAL_T *restrict R{s} = before + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
-        L += [f"    REAL_T *restrict BR{s} = bar + {self.off[('p', p, s)]};" for s in range(len(prog.state))]
-        L += [f"    for (int64_t n = 0; n < {pop.N}; n++) {{"]
-        L += [f"        const REAL_T {v} = R{s}[n];" for s, v in enumerate(start)]
-        L += [f"        const REAL_T P_{q} = c->q{p}_{j}[{'0' if size == 1 else 'n'}];" for j, (q, size) in enumerate(pop.params)]
-        L += [f"        const REAL_T I_in = c->itot{p}[{row} + n]; const REAL_T t_now = tnow; (void)t_now;"]
-        L += ["        " + ln for ln in native_source.neuron_step_lines(prog, info, pr)]
-        L += [f"        const REAL_T b_{v} = BR{s}[n]; (void)b_{v};" for s, v in enumerate(start)]
-        seed_code = {"g_out[k]": f"t->YB{p}[n]", **{f"b_{v}": f"b_{v}" for v in start}}
-        adj, new_b = native_source.neuron_adjoint_lines(prog, plan, start, pr, seed_code,
-                                                 lambda code: f"IB[n] = {code}; c->giext{p}[{row} + n] = IB[n];")
-        L += ["        " + ln for ln in adj]
-        for j, (q, size) in enumerate(pop.params):  # learnable parameters: their bars, summed per thread
-            for c_, d_, _ in plan.param_terms.get(q, []):
-                L.append(f"        t->LP{p}_{j}[{'0' if size == 1 else 'n'}] += {c_}_bar{'' if d_ is None else ' * ' + d_};")
-        L += [f"        BR{s}[n] = {'nb_' + v if v in new_b else '(REAL_T)0'};" for s, v in enumerate(start)]
-        L += ["    }"]
-        for r, rule in enumerate(self.rules):  # the current s_pre . dW: bars of dW (at the step's start) and s_pre
-            if rule.pop != p:
-                continue
-            off = self.off[("r", r, len(rule.state_scopes) - 1)]
-            L += [f"    {{ /* s_pre . dW of {rule.name} */",
-                  f"        const REAL_T *restrict s = {self._pre(rule, forward=False)};",
-                  f"        const REAL_T *restrict dW = before + {off};", f"        REAL_T *restrict gdW = bar + {off};",
-                  f"        for (int64_t i = 0; i < {rule.P}; i++) {{",
-                  f"            const REAL_T si = s[i]; const REAL_T *restrict row = dW + i * {rule.Q};",
-                  f"            REAL_T *restrict grow = gdW + i * {rule.Q};", "            REAL_T acc = 0;",
-                  f"            const REAL_T *restrict w0 = c->rp{r}_0 + i * {rule.Q}; (void)w0;",
-                  "            #pragma omp simd reduction(+:acc)",
-                  f"            for (int64_t j = 0; j < {rule.Q}; j++) {{ acc += {'(w0[j] + row[j])' if rule.src_pop is not None else 'row[j]'} * IB[j]; grow[j] += si * IB[j]; }}",
-                  f"            {self._pre_bar(r)}[i] += acc;", "        }", "    }"]
-        for d, dn in enumerate(self.dense):  # s . W from the group: the source's bar (or its delay state's)
-            if dn.target != p or dn.plastic:
-                continue
-            dst = f"bar[{self.off[('d', d, 0)]} + i] =" if dn.delay else f"t->YB{dn.source}[i] +="
-            L += [f"    for (int64_t i = 0; i < {self.pops[dn.source].N}; i++) {{",
-                  f"        const REAL_T *restrict row = c->dw{d} + i * {pop.N};", "        REAL_T acc = 0;",
-                  "        #pragma omp simd reduction(+:acc)",
-                  f"        for (int64_t j = 0; j < {pop.N}; j++) acc += row[j] * IB[j];", f"        {dst} acc;", "    }"]
-        L += ["}"]
-        return [ln.replace("SURRK_SFX(", f"surrp{p}_SFX(kind, ") for ln in L]
+        seed_code = {"g_out[k]": f"t->YB{p}[n]", **{f"b_{v}": f"b_{v}" for v in x["start"]}}
+        x["adjoint"], new_b = native_source.neuron_adjoint_lines(
+            prog, plan, x["start"], pr, seed_code, lambda code: f"IB[n] = {code}; c->giext{p}[{x['row']} + n] = IB[n];")
+        # learnable parameters: their bars, summed per thread
+        x["param_bars"] = [(j, size == 1, f"{c_}_bar{'' if d_ is None else ' * ' + d_}")
+                           for j, (q, size) in enumerate(self.pops[p].params) for c_, d_, _ in plan.param_terms.get(q, [])]
+        x["new_bars"] = ["nb_" + v if v in new_b else "(REAL_T)0" for v in x["start"]]
+        text = str(_GROUP_POP().backward(x))
+        return text.replace("SURRK_SFX(", f"surrp{p}_SFX(kind, ").split("\n")
 
     # -- the translation unit -----------------------------------------------------------------------
     def source(self) -> str:
