@@ -21,7 +21,7 @@ class NeuronKernel:
     walks the adjoint ``chain`` from k = T-1 down, reading the window-wide ``partials`` formed once before it.
     """
 
-    name: str  # the variant's name (``lif``, ``lif_2`` ...)
+    name: str  # the variant's name: the model's, with ``_2``, ``_3`` ... for further constant sets
     model: str  # the spec's model name
     doc: str
     equations: list[str]  # the spec's update lines, for the docstring

@@ -96,6 +96,8 @@ class RandomizationConfig:
     ``mode = "grid"``: each enabled parameter takes ``grid_points`` evenly spaced values in [low, high];
     robot i gets combination ``i mod n_combinations`` of the Cartesian product, fixed across resets.
     Friction is quantised to ``friction_resolution`` (one MjModel per distinct friction value).
+    ``resampling_time_s > 0`` also draws new parameters every that many seconds of an episode (a step change
+    mid-episode, as the adaptation test makes; robots given parameters by ``set_parameters`` keep them).
     """
 
     mode: str = "uniform"
@@ -105,6 +107,7 @@ class RandomizationConfig:
     kd: RangeConfig = _range(0.25, 0.75)
     friction: RangeConfig = _range(0.1, 2.75)
     friction_resolution: float = 0.05
+    resampling_time_s: float = 0.0
 
 
 @dataclass
@@ -218,6 +221,8 @@ class EnvConfig:
             raise ConfigError(f"randomization.mode must be 'uniform' or 'grid', got {self.randomization.mode!r}")
         if self.randomization.grid_points < 1:
             raise ConfigError("randomization.grid_points must be >= 1")
+        if self.randomization.resampling_time_s < 0:
+            raise ConfigError("randomization.resampling_time_s must be >= 0")
         if self.terrain.preset not in ("flat", "paper", "table1", "custom"):
             raise ConfigError(
                 f"terrain.preset must be one of 'flat', 'paper', 'table1', 'custom', got {self.terrain.preset!r}"

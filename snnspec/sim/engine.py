@@ -118,9 +118,12 @@ class QuadrupedSim:
         self.commands = np.zeros((n, 3))
         self.heading_target = np.zeros(n)  # world-frame target heading (heading commands)
         self.command_hold = np.zeros(n, dtype=bool)  # commands set by set_commands, kept until the next reset
+        self.param_hold = np.zeros(n, dtype=bool)  # parameters set by set_parameters, kept until the next reset
         self.terminated_once = np.zeros(n, dtype=bool)  # terminated at least once since its last reset
         rs = cfg.commands.resampling_time_s
         self._resample_steps = int(round(rs / self.dt)) if rs > 0 else 0
+        ps = cfg.randomization.resampling_time_s
+        self._param_resample_steps = int(round(ps / self.dt)) if ps > 0 else 0
         self.actions = np.zeros((n, ACTION_DIM))
         self.last_dof_vel = np.zeros((n, NUM_JOINTS))
         self.air_time = np.zeros((n, len(LEGS)))
@@ -146,7 +149,7 @@ class QuadrupedSim:
         self.sampler.rng = self._rng_params
 
     #: every array that changes while robots run (with the four random streams: the whole simulation state)
-    _SNAPSHOT = ("state", "params", "priv", "commands", "heading_target", "command_hold", "terminated_once",
+    _SNAPSHOT = ("state", "params", "priv", "commands", "heading_target", "command_hold", "param_hold", "terminated_once",
                  "actions", "last_dof_vel", "air_time", "last_contact", "episode_step", "episode_return",
                  "history", "obs")
 
@@ -161,6 +164,9 @@ class QuadrupedSim:
         """Take back a ``snapshot`` of a sim with the same number of robots and config."""
         for k in self._SNAPSHOT:
             cur = getattr(self, k)
+            if k == "param_hold" and k not in snap:  # a snapshot from before mid-episode resampling existed
+                cur[...] = False
+                continue
             v = np.asarray(snap[k])
             if v.shape != cur.shape:
                 raise ValueError(f"snapshot field '{k}' has shape {v.shape}, this sim {cur.shape}")
@@ -198,6 +204,7 @@ class QuadrupedSim:
         self._apply_params(ids, params)
 
         self.command_hold[ids] = False
+        self.param_hold[ids] = False
         self.terminated_once[ids] = False
         self._resample_commands(ids)
 
@@ -278,6 +285,14 @@ class QuadrupedSim:
         params = np.array(params, dtype=np.float64).reshape(len(ids), PRIVILEGED_DIM)
         params[:, 3] = self.bank.quantise(params[:, 3])
         self._apply_params(ids, params)
+        self.param_hold[ids] = True
+
+    def _resample_parameters(self, ids: np.ndarray) -> None:
+        """New parameters mid-episode (``randomization.resampling_time_s``) for robots ``ids``."""
+        params = self.sampler.sample(ids)
+        if self.cfg.randomization.friction.enabled:
+            params[:, 3] = self.bank.quantise(params[:, 3])
+        self._apply_params(ids, params)
 
     def _apply_params(self, ids: np.ndarray, params: np.ndarray) -> None:
         old_friction = self.params[ids, 3]
@@ -345,6 +360,10 @@ class QuadrupedSim:
         )
 
         done = terminated | truncated
+        if self._param_resample_steps:  # new parameters from the next step on (the robots about to reset excepted)
+            due = (self.episode_step % self._param_resample_steps == 0) & ~self.param_hold & ~done
+            if due.any():
+                self._resample_parameters(np.flatnonzero(due))
         info: dict[str, Any] = {"reward_terms": terms, "time_outs": truncated.copy()}
         done_ids = np.flatnonzero(done)
         info["done_ids"] = done_ids

@@ -1,6 +1,7 @@
 """Per-robot domain randomisation and the privileged vector e(t).
 
-Parameters (one value per robot, resampled at that robot's reset):
+Parameters (one value per robot, resampled at that robot's reset, and mid-episode with
+``randomization.resampling_time_s``):
 
     motor_gain g  in [0.8, 1.2]     multiplies the whole PD torque before the torque clip
     kp            in [12.5, 37.5]   N m / rad

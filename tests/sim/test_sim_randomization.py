@@ -145,3 +145,40 @@ def test_grouping_robots_by_model_does_not_change_results() -> None:
         np.testing.assert_array_equal(r1.reward, r2.reward)
     grouped.close()
     plain.close()
+
+
+def test_parameters_resampled_mid_episode() -> None:
+    """``resampling_time_s``: every robot draws new parameters at multiples of that time within an episode (its
+    privileged input follows), except robots whose parameters ``set_parameters`` fixed; 0 keeps them."""
+    cfg = {"randomization": {**ALL_ON, "resampling_time_s": 0.1}, "episode_length_s": 20.0}
+    sim = QuadrupedSim(4, EnvConfig.from_dict(cfg), seed=3)
+    sim.reset()
+    every = int(round(0.1 / sim.dt))
+    sim.set_parameters(np.array([3]), np.array([[1.1, 30.0, 0.6, 0.4]]))
+    start = sim.params.copy()
+    seen = [start]
+    for k in range(1, 2 * every + 1):
+        sim.step(np.zeros((4, 12)))
+        if k % every:
+            np.testing.assert_array_equal(sim.params, seen[-1])  # held between resampling times
+        else:
+            assert not np.allclose(sim.params[:3], seen[-1][:3])
+            seen.append(sim.params.copy())
+        np.testing.assert_allclose(sim.priv, normalise(sim.params), atol=1e-6)
+    np.testing.assert_allclose(sim.params[3], [1.1, 30.0, 0.6, 0.4])
+    for i in range(3):  # the friction of the physics follows too
+        np.testing.assert_allclose(sim.models[i].geom_friction[:, 0], sim.params[i, 3])
+    sim.close()
+
+    still = QuadrupedSim(4, EnvConfig.from_dict({"randomization": ALL_ON}), seed=3)
+    still.reset()
+    before = still.params.copy()
+    for _ in range(2 * every):
+        still.step(np.zeros((4, 12)))
+    np.testing.assert_array_equal(still.params[~still.terminated_once], before[~still.terminated_once])
+    still.close()
+
+
+def test_negative_resampling_time_is_refused() -> None:
+    with pytest.raises(ValueError, match="resampling_time_s"):
+        EnvConfig.from_dict({"randomization": {"resampling_time_s": -1.0}})
