@@ -13,6 +13,21 @@ WINDOW = ("T", "B")
 STEP = ("B",)
 
 
+class ModelIO:
+    """What a generated module's ``META`` says about the model's inputs and outputs (every backend's runtime
+    inherits it)."""
+
+    META: dict[str, Any]
+
+    @property
+    def input_sizes(self) -> dict[str, int]:
+        return {k: v["size"] for k, v in self.META["inputs"].items()}
+
+    @property
+    def output_names(self) -> list[str]:
+        return list(self.META["outputs"])
+
+
 def input_tail(meta: Mapping[str, Any]) -> tuple[int, ...]:
     """The trailing shape of one input: ``(size,)``, or ``(history, size)`` for a windowed input."""
     return (meta["size"],) if meta.get("history", 1) == 1 else (meta["history"], meta["size"])

@@ -179,7 +179,7 @@ class Constant:
 
 
 # ---------------------------------------------------------------------------------------- runtime
-class Runtime:
+class Runtime(io_checks.ModelIO):
     """The model API: ``init_state(B)``, ``step(inputs, state)``, ``run(window, state)``,
     ``reset_rows(state, done)``, ``report()``; ``tensors()`` and ``load_tensors`` move weights between models
     (``load_tensors`` takes floats and quantises them)."""
@@ -254,14 +254,6 @@ class Runtime:
             f = fmts.get(k)
             out[k] = a.copy() if k == "t" or not self.fixed or f is None else dequantise(a, f["frac"])
         return out
-
-    @property
-    def input_sizes(self) -> dict[str, int]:
-        return {k: v["size"] for k, v in self.META["inputs"].items()}
-
-    @property
-    def output_names(self) -> list[str]:
-        return list(self.META["outputs"])
 
     # -- state --------------------------------------------------------------------------------
     def init_state(self, batch: int) -> dict[str, np.ndarray]:

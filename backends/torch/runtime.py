@@ -394,7 +394,7 @@ class _Inputs(dict):
         raise KeyError(f"missing input '{key}' (size {self.known[key]['size']}); this network reads {list(self.known)}")
 
 
-class Runtime(nn.Module):
+class Runtime(nn.Module, io_checks.ModelIO):
     """The model API every generated network shares.
 
     ``init_state(B)``, ``step(inputs, state)``, ``run(window, state)``, ``reset_rows(state, done)``,
@@ -475,14 +475,6 @@ class Runtime(nn.Module):
             if first.is_floating_point():
                 self._dtype = first.dtype
         return out
-
-    @property
-    def input_sizes(self) -> dict[str, int]:
-        return {k: v["size"] for k, v in self.META["inputs"].items()}
-
-    @property
-    def output_names(self) -> list[str]:
-        return list(self.META["outputs"])
 
     # -- state --------------------------------------------------------------------------------
     def init_state(self, batch: int) -> dict[str, Tensor]:
