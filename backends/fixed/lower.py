@@ -690,6 +690,212 @@ def rule_context(e: ProjectionEdge, prof: Profile, mode: str, variant: str, fmts
 
 
 # ------------------------------------------------------------------------------------------ network
+@dataclass
+class _Formats:
+    """Every fixed-point format of one network, in the order the profile hands them out: per node the format of
+    its per-step output (``out``), per population its states, input current and non-constant parameters, per
+    projection its weight (and bias, under ``"<name>.b"``) and, for a rule, its (states, parameters, modulators)."""
+
+    out: dict[str, Fmt]
+    pop: dict[str, dict[str, Fmt]]
+    pop_params: dict[str, dict[str, Fmt]]
+    current: dict[str, Fmt]
+    weight: dict[str, Fmt]
+    rule: dict[str, tuple[dict[str, Fmt], dict[str, Fmt], dict[str, Fmt]]]
+    low: lowered.Lowered
+
+    def tensor(self, t: lowered.Tensor) -> Fmt:
+        if t.kind == "weight":
+            return self.weight[t.owner]
+        if t.kind == "bias":
+            return self.weight[t.owner + ".b"]
+        return self.pop_params[t.owner][t.param] if t.kind == "neuron" else self.rule[t.owner][1][t.param]
+
+    def state(self, v: lowered.State) -> Fmt:
+        if v.kind == "neuron":
+            return self.pop[v.owner][v.var]
+        if v.kind == "delay":
+            return self.out[self.low.projection(v.owner).source]
+        if v.kind == "rule":
+            return self.rule[v.owner][0][v.var]
+        return self.weight[v.owner] if v.kind == "dW" else Fmt(31, 0, True, "wrap", "counter")
+
+
+def _formats(low: lowered.Lowered, prof: Profile) -> _Formats:
+    f = _Formats({}, {}, {}, {}, {}, {}, low)
+    for name in list(low.inputs) + list(low.modules):  # a module feeding a projection is quantised like an input
+        f.out[name] = prof.fmt(name, "input", register=low.feeds(name))
+    for p in low.populations.values():
+        cls = "output" if p.role == "readout" else "membrane"
+        f.pop[p.name] = {v: prof.fmt(f"{p.name}.{v}", cls) for v in p.model.state}
+        f.current[p.name] = prof.fmt(f"{p.name}.{p.model.input}", "current")
+        f.pop_params[p.name] = {pname: prof.fmt(f"{p.name}.{pname}", "parameter", param_bound(pd))
+                                for pname, pd in p.params.items() if pname not in low.pop_constants[p.name]}
+        f.out[p.name] = Fmt(1, 0, False, "saturate", "spike") if p.model.spiking else f.pop[p.name][p.model.output]
+    for e in low.projections:
+        f.weight[e.name] = prof.fmt(f"{e.name}.W", "plastic_weight" if e.plastic else "weight", init_bound(e.weight, e.pre))
+        if e.bias:
+            f.weight[e.name + ".b"] = prof.fmt(f"{e.name}.b", "weight", 1.0 / math.sqrt(max(e.pre, 1)))
+        if e.rule is not None:
+            pf = {pname: prof.fmt(f"{e.name}.{pname}", "parameter", param_bound(pd, e.pre))
+                  for pname, pd in e.rule_params.items() if pname not in low.rule_constants[e.name]}
+            sf = {v: prof.fmt(f"{e.name}.{v}", "eligibility" if vd.scope == "synapse" else "trace")
+                  for v, vd in e.rule.state.items()}
+            mf = {m: prof.fmt(f"{e.name}.{m}", "modulator") for m in e.rule.modulators}
+            f.rule[e.name] = (sf, pf, mf)
+            prof.used[f"{e.name}.dW"] = f.weight[e.name]  # the per-sample deviation of the plastic weights, W = W0 + dW
+    return f
+
+
+def _functions(ir: IR, low: lowered.Lowered, fm: _Formats, prof: Profile, mode: str
+               ) -> tuple[dict[tuple, FixedNeuron], dict[str, str], dict[tuple, FixedRule], dict[str, str]]:
+    """The generated functions, one per (model or rule, constants, formats), and each owner's variant name."""
+    def neuron_key(p: PopulationNode) -> tuple:
+        return (p.model.name, tuple(sorted(low.pop_constants[p.name].items())),
+                tuple(sorted((k, f) for k, f in fm.pop[p.name].items())), fm.current[p.name],
+                tuple(sorted(fm.pop_params[p.name].items())))
+
+    pops = low.populations
+    names, pop_variant = lowered.variant_names((p.name, p.model.name, neuron_key(p)) for p in pops.values())
+    first = {}
+    for p in pops.values():
+        first.setdefault(neuron_key(p), p)
+    neurons: dict[tuple, FixedNeuron] = {}
+    for i, (key, variant) in enumerate(names.items()):
+        p = first[key]
+        neurons[key] = neuron_context(p, prof, mode, variant, fm.current[p.name], fm.pop[p.name], fm.pop_params[p.name],
+                                      site_base=500_000 + 1000 * i, located=ir.spec.neurons.get(p.model.name))
+
+    def rule_key(e: ProjectionEdge) -> tuple:
+        sf, pf, mf = fm.rule[e.name]
+        return (e.rule.name, tuple(sorted(low.rule_constants[e.name].items())), tuple(sorted(sf.items())),
+                tuple(sorted(pf.items())), tuple(sorted(mf.items())), fm.weight[e.name], fm.out[e.source], fm.out[e.target])
+
+    plastic = [e for e in low.projections if e.rule is not None]
+    rnames, rule_variant = lowered.variant_names((e.name, e.rule.name, rule_key(e)) for e in plastic)
+    rfirst: dict[tuple, ProjectionEdge] = {}
+    for e in plastic:
+        rfirst.setdefault(rule_key(e), e)
+    rules: dict[tuple, FixedRule] = {}
+    site_base = 0
+    for key, variant in rnames.items():
+        e = rfirst[key]
+        sf, pf, mf = fm.rule[e.name]
+        rules[key] = rule_context(e, prof, mode, variant, sf, pf, fm.weight[e.name], _val_of(fm.out[e.source], "s_pre"),
+                                  _val_of(fm.out[e.target], "s_post"), mf, site_base, located=ir.spec.rules.get(e.rule.name))
+        site_base += rules[key].sites + 1000
+    return neurons, pop_variant, rules, rule_variant
+
+
+def _quantisation(f: Fmt) -> dict[str, Any]:
+    return {"frac": f.frac, "lo": f.lo, "hi": f.hi, "overflow": f.overflow}
+
+
+class _StepPrinter:
+    """The records of the step's tasks, in schedule order (``templates/tasks.py.j2``): inputs and modules
+    quantised at the boundary, each population's input current aligned and rescaled to its format, each rule's
+    keyword arguments (modulators quantised), delays."""
+
+    def __init__(self, ir: IR, low: lowered.Lowered, fm: _Formats, prof: Profile, fixed: bool, array: str,
+                 pop_variant: dict[str, str], rule_variant: dict[str, str]) -> None:
+        self.ir, self.low, self.fm, self.prof, self.fixed, self.array = ir, low, fm, prof, fixed, array
+        self.xp = "xp" if array in ("torch", "qat") else "np"
+        self.pop_variant, self.rule_variant = pop_variant, rule_variant
+        self.pr = FixedPrinter({}, prof, "network", [])
+        self.pr.site_base = 10**6
+
+    def local(self, node: str) -> str:
+        kind = self.ir.node(node).kind
+        if kind == "input":
+            return f"x_{node}"
+        return ("y_" if kind == "population" else "o_") + node
+
+    def quantised(self, node: str) -> str:
+        """The per-step integer output of a node (inputs and modules are quantised at the boundary)."""
+        kind = self.ir.node(node).kind
+        if kind == "population" or not self.fixed:
+            return self.local(node)
+        return f"q_{node}"
+
+    def input(self, name: str) -> dict[str, Any]:
+        low = self.low
+        return {"kind": "input", "name": name, "flatten": low.inputs[name].history > 1,
+                "quantise": _quantisation(self.fm.out[name]) if self.fixed and low.feeds(name) else None}
+
+    def module(self, name: str) -> dict[str, Any]:
+        m, low = self.low.modules[name], self.low
+        srcs = [_float_of(s, self.ir, self.fm.out, self.fixed) for s in m.sources]
+        arg = srcs[0] if len(srcs) == 1 else f"{self.xp}.concatenate([{', '.join(srcs)}], -1)"
+        if m.module == "constant":
+            arg = "x_like"
+        return {"kind": "module", "name": m.name, "module": m.module, "call": f'self.mods["{m.name}"]({arg})',
+                "lazy": m.name not in low.essential,
+                "quantise": _quantisation(self.fm.out[m.name]) if self.fixed and low.feeds(m.name) else None}
+
+    def population(self, name: str) -> dict[str, Any]:
+        p, fm, prof, xp = self.low.populations[name], self.fm, self.prof, self.xp
+        terms: list[Val] = []
+        fterms: list[str] = []
+        for e in self.low.incoming(p.name):
+            src = f'st["{e.name}__delay"]' if e.delay else self.quantised(e.source)
+            W = f'(P["{e.name}__W"] + st["{e.name}__dW"])' if e.plastic else f'P["{e.name}__W"]'
+            sf = fm.out[e.source]
+            mag = sf.mag + fm.weight[e.name].mag + int_bits(e.pre)
+            if self.array == "qat" and mag > QAT_MAG:
+                raise prof.src.error(prof.where, f"projection {e.name}: partial sums need {mag} bits; the QAT "
+                                     f"target (float64 holding integers) is exact below 2**{QAT_MAG}", key=True)
+            if self.fixed and mag <= 53 and (prof.data.get("blas", True) or self.array == "qat"):  # partial sums below 2**53: BLAS is exact
+                code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
+            else:
+                code = f"{xp}.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
+            terms.append(Val(code, sf.frac + fm.weight[e.name].frac, mag, (True, True)))
+            fterms.append(code)
+            if e.bias:
+                bf = fm.weight[e.name + ".b"]
+                terms.append(Val(f'P["{e.name}__b"]', bf.frac, bf.mag, (False, True)))
+                fterms.append(f'P["{e.name}__b"]')
+        if self.fixed:
+            cf = fm.current[p.name]
+            total = terms[0] if terms else Val("0", cf.frac, 0)
+            for tv in terms[1:]:
+                a, b = self.pr.align(total, tv)
+                total = Val(f"{a.code} + {b.code}", a.frac, max(a.mag, b.mag) + 1, (True, True))
+            total = self.pr.rescale(total, cf.frac)
+            current = f'rt.fit({total.code}, {cf.lo}, {cf.hi}, "{cf.overflow}", "{p.name}.{p.model.input}", ST)'
+        else:
+            current = " + ".join(fterms) or "0.0"
+        return {"kind": "population", "name": p.name, "model": p.model.name, "size": p.size, "current": current,
+                "variant": self.pop_variant[p.name], "state": [f'st["{p.name}__{v}"]' for v in p.model.state],
+                "params": [f'P["{p.name}__{q}"]' for q in p.model.params if q in fm.pop_params[p.name]]}
+
+    def plasticity(self, name: str) -> dict[str, Any]:
+        e = self.low.projection(name)
+        assert e.rule is not None
+        pre = f'st["{e.name}__delay"]' if e.delay else self.quantised(e.source)  # delayed: what reached the synapse
+        kw = [f"s_pre={pre}[:, :, None]", f"s_post=y_{e.target}[:, None, :]"]
+        for m, index in e.rule.modulators.items():
+            r = self.low.routes[f"{e.name}.{m}"]
+            sl = f"{self.local(r.source)}[:, {r.lo}:{r.hi}]"
+            if self.fixed:
+                mf = self.fm.rule[e.name][2][m]
+                sl = f'rt.quantise({sl}, {mf.frac}, {mf.lo}, {mf.hi}, "{mf.overflow}", "{e.name}.{m}", ST)'
+            shaped = {"pre": f"{sl}[:, :, None]", "post": f"{sl}[:, None, :]", "projection": f"{sl}[:, :, None]",
+                      "synapse": f"{sl}.reshape(-1, {e.pre}, {e.post})"}[index]
+            kw.append(f"{mangle(m)}={shaped}")
+        consts = constants_of(e.rule_params)
+        kw += [f'{mangle(q)}=P["{e.name}__{q}"]' for q in e.rule.params if q not in consts]
+        kw.append(f'W0=P["{e.name}__W"]')
+        return {"kind": "plasticity", "name": e.name, "rule": e.rule.name, "variant": self.rule_variant[e.name],
+                "state": [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'], "kw": kw,
+                "masked": e.density < 1.0}
+
+    def output(self, node: str) -> str:
+        kind = self.ir.node(node).kind
+        if kind in ("module", "input") or not self.fixed:
+            return self.local(node)
+        return f"rt.dequantise({self.local(node)}, {self.fm.out[node].frac})"
+
+
 def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "numpy") -> dict[str, Any]:
     """The template context of the generated module (``mode``: ``fixed`` or ``float``; in float mode
     ``constants="quantised"`` multiplies by the constants the fixed-point code uses)."""
@@ -703,198 +909,24 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
     prof = Profile(ir)
     prof.float_constants = constants
     prof.array = array
-    xp = "xp" if array in ("torch", "qat") else "np"
     low = lowered.lower(ir)
-    g = ir.graph
-    pops, projs, inputs, modules, routes = low.populations, low.projections, low.inputs, low.modules, low.routes
-    out_fmt: dict[str, Fmt] = {}  # per node: the format of its per-step output in the step
+    fm = _formats(low, prof)
+    tensors = [_tensor(t, fm.tensor(t)) for t in low.tensors if not t.constant]
+    state = [{"name": v.name, "shape": v.shape, "init": v.init, "format": fm.state(v).to_dict()} for v in low.state]
+    neurons, pop_variant, rules, rule_variant = _functions(ir, low, fm, prof, mode)
 
-    # formats, in the order the profile hands them out
-    for name in list(inputs) + list(modules):  # a module feeding a projection is quantised like an input
-        out_fmt[name] = prof.fmt(name, "input", register=low.feeds(name))
-    pop_fmts: dict[str, dict[str, Fmt]] = {}
-    pop_pfmts: dict[str, dict[str, Fmt]] = {}
-    cur_fmt: dict[str, Fmt] = {}
-    for p in pops.values():
-        cls = "output" if p.role == "readout" else "membrane"
-        pop_fmts[p.name] = {v: prof.fmt(f"{p.name}.{v}", cls) for v in p.model.state}
-        cur_fmt[p.name] = prof.fmt(f"{p.name}.{p.model.input}", "current")
-        pop_pfmts[p.name] = {pname: prof.fmt(f"{p.name}.{pname}", "parameter", param_bound(pd))
-                             for pname, pd in p.params.items() if pname not in low.pop_constants[p.name]}
-        out_fmt[p.name] = Fmt(1, 0, False, "saturate", "spike") if p.model.spiking else pop_fmts[p.name][p.model.output]
-    w_fmt: dict[str, Fmt] = {}
-    rule_fmts: dict[str, tuple[dict[str, Fmt], dict[str, Fmt], dict[str, Fmt]]] = {}
-    for e in projs:
-        w_fmt[e.name] = prof.fmt(f"{e.name}.W", "plastic_weight" if e.plastic else "weight", init_bound(e.weight, e.pre))
-        if e.bias:
-            w_fmt[e.name + ".b"] = prof.fmt(f"{e.name}.b", "weight", 1.0 / math.sqrt(max(e.pre, 1)))
-        if e.rule is not None:
-            pf = {pname: prof.fmt(f"{e.name}.{pname}", "parameter", param_bound(pd, e.pre))
-                  for pname, pd in e.rule_params.items() if pname not in low.rule_constants[e.name]}
-            sf = {v: prof.fmt(f"{e.name}.{v}", "eligibility" if vd.scope == "synapse" else "trace")
-                  for v, vd in e.rule.state.items()}
-            mf = {m: prof.fmt(f"{e.name}.{m}", "modulator") for m in e.rule.modulators}
-            rule_fmts[e.name] = (sf, pf, mf)
-            prof.used[f"{e.name}.dW"] = w_fmt[e.name]  # the per-sample deviation of the plastic weights, W = W0 + dW
-
-    def tensor_fmt(t: lowered.Tensor) -> Fmt:
-        if t.kind == "weight":
-            return w_fmt[t.owner]
-        if t.kind == "bias":
-            return w_fmt[t.owner + ".b"]
-        return pop_pfmts[t.owner][t.param] if t.kind == "neuron" else rule_fmts[t.owner][1][t.param]
-
-    def state_fmt(v: lowered.State) -> Fmt:
-        if v.kind == "neuron":
-            return pop_fmts[v.owner][v.var]
-        if v.kind == "delay":
-            return out_fmt[low.projection(v.owner).source]
-        if v.kind == "rule":
-            return rule_fmts[v.owner][0][v.var]
-        return w_fmt[v.owner] if v.kind == "dW" else Fmt(31, 0, True, "wrap", "counter")
-
-    tensors = [_tensor(t, tensor_fmt(t)) for t in low.tensors if not t.constant]
-    state = [{"name": v.name, "shape": v.shape, "init": v.init, "format": state_fmt(v).to_dict()} for v in low.state]
-
-    # generated functions, one per (model or rule, constants, formats)
-    def neuron_key(p: PopulationNode) -> tuple:
-        return (p.model.name, tuple(sorted(low.pop_constants[p.name].items())),
-                tuple(sorted((k, f) for k, f in pop_fmts[p.name].items())), cur_fmt[p.name],
-                tuple(sorted(pop_pfmts[p.name].items())))
-
-    names, pop_variant = lowered.variant_names((p.name, p.model.name, neuron_key(p)) for p in pops.values())
-    first = {}
-    for p in pops.values():
-        first.setdefault(neuron_key(p), p)
-    neurons: dict[tuple, dict[str, Any]] = {}
-    for i, (key, variant) in enumerate(names.items()):
-        p = first[key]
-        neurons[key] = neuron_context(p, prof, mode, variant, cur_fmt[p.name], pop_fmts[p.name], pop_pfmts[p.name],
-                                      site_base=500_000 + 1000 * i, located=ir.spec.neurons.get(p.model.name))
-
-    def rule_key(e: ProjectionEdge) -> tuple:
-        sf, pf, mf = rule_fmts[e.name]
-        return (e.rule.name, tuple(sorted(low.rule_constants[e.name].items())), tuple(sorted(sf.items())),
-                tuple(sorted(pf.items())), tuple(sorted(mf.items())), w_fmt[e.name], out_fmt[e.source], out_fmt[e.target])
-
-    plastic = [e for e in projs if e.rule is not None]
-    rnames, rule_variant = lowered.variant_names((e.name, e.rule.name, rule_key(e)) for e in plastic)
-    rfirst: dict[tuple, ProjectionEdge] = {}
-    for e in plastic:
-        rfirst.setdefault(rule_key(e), e)
-    rules: dict[tuple, dict[str, Any]] = {}
-    site_base = 0
-    for key, variant in rnames.items():
-        e = rfirst[key]
-        sf, pf, mf = rule_fmts[e.name]
-        rules[key] = rule_context(e, prof, mode, variant, sf, pf, w_fmt[e.name], _val_of(out_fmt[e.source], "s_pre"),
-                                  _val_of(out_fmt[e.target], "s_post"), mf, site_base, located=ir.spec.rules.get(e.rule.name))
-        site_base += rules[key].sites + 1000
-
-    # the step, in schedule order
-    body: list[dict[str, Any]] = []  # task records, printed by templates/tasks.py.j2
-    pr = FixedPrinter({}, prof, "network", [])
-    pr.site_base = 10**6
-
-    def local(node: str) -> str:
-        kind = ir.node(node).kind
-        if kind == "input":
-            return f"x_{node}"
-        return ("y_" if kind == "population" else "o_") + node
-
-    def quantised(node: str) -> str:
-        """The per-step integer output of a node (inputs and modules are quantised at the boundary)."""
-        kind = ir.node(node).kind
-        if kind == "population" or not fixed:
-            return local(node)
-        return f"q_{node}"
-
-    def quantisation(f: Fmt) -> dict[str, Any]:
-        return {"frac": f.frac, "lo": f.lo, "hi": f.hi, "overflow": f.overflow}
-
-    for name in inputs:
-        body.append({"kind": "input", "name": name, "flatten": inputs[name].history > 1,
-                     "quantise": quantisation(out_fmt[name]) if fixed and low.feeds(name) else None})
-    essential = low.essential
+    # the step, in schedule order (task records, printed by templates/tasks.py.j2)
+    sp = _StepPrinter(ir, low, fm, prof, fixed, array, pop_variant, rule_variant)
+    body: list[dict[str, Any]] = [sp.input(name) for name in low.inputs]
     for op in ir.schedule:
         if op["op"] == "module":
-            m = modules[op["name"]]
-            srcs = [_float_of(s, ir, out_fmt, fixed) for s in m.sources]
-            arg = srcs[0] if len(srcs) == 1 else f"{xp}.concatenate([{', '.join(srcs)}], -1)"
-            if m.module == "constant":
-                arg = "x_like"
-            body.append({"kind": "module", "name": m.name, "module": m.module, "call": f'self.mods["{m.name}"]({arg})',
-                         "lazy": m.name not in essential,
-                         "quantise": quantisation(out_fmt[m.name]) if fixed and low.feeds(m.name) else None})
+            body.append(sp.module(op["name"]))
         elif op["op"] == "population":
-            p = pops[op["name"]]
-            terms: list[Val] = []
-            fterms: list[str] = []
-            for e in projs:
-                if e.target != p.name:
-                    continue
-                src = f'st["{e.name}__delay"]' if e.delay else quantised(e.source)
-                W = f'(P["{e.name}__W"] + st["{e.name}__dW"])' if e.plastic else f'P["{e.name}__W"]'
-                sf = out_fmt[e.source]
-                mag = sf.mag + w_fmt[e.name].mag + int_bits(e.pre)
-                if array == "qat" and mag > QAT_MAG:
-                    raise prof.src.error(prof.where, f"projection {e.name}: partial sums need {mag} bits; the QAT "
-                                         f"target (float64 holding integers) is exact below 2**{QAT_MAG}", key=True)
-                if fixed and mag <= 53 and (prof.data.get("blas", True) or array == "qat"):  # partial sums below 2**53: BLAS is exact
-                    code = f"rt.imatmul({src}, {W})" if e.plastic else f'rt.imatmul({src}, P["{e.name}__W__f64"])'
-                else:
-                    code = f"{xp}.matmul({src}[:, None, :], {W})[:, 0]" if e.plastic else f"({src} @ {W})"
-                terms.append(Val(code, sf.frac + w_fmt[e.name].frac, mag, (True, True)))
-                fterms.append(code)
-                if e.bias:
-                    bf = w_fmt[e.name + ".b"]
-                    terms.append(Val(f'P["{e.name}__b"]', bf.frac, bf.mag, (False, True)))
-                    fterms.append(f'P["{e.name}__b"]')
-            if fixed:
-                cf = cur_fmt[p.name]
-                total = terms[0] if terms else Val("0", cf.frac, 0)
-                for tv in terms[1:]:
-                    a, b = pr.align(total, tv)
-                    total = Val(f"{a.code} + {b.code}", a.frac, max(a.mag, b.mag) + 1, (True, True))
-                total = pr.rescale(total, cf.frac)
-                current = f'rt.fit({total.code}, {cf.lo}, {cf.hi}, "{cf.overflow}", "{p.name}.{p.model.input}", ST)'
-            else:
-                current = " + ".join(fterms) or "0.0"
-            body.append({"kind": "population", "name": p.name, "model": p.model.name, "size": p.size, "current": current,
-                         "variant": pop_variant[p.name], "state": [f'st["{p.name}__{v}"]' for v in p.model.state],
-                         "params": [f'P["{p.name}__{q}"]' for q in p.model.params if q in pop_pfmts[p.name]]})
+            body.append(sp.population(op["name"]))
         elif op["op"] == "plasticity":
-            e = next(x for x in projs if x.name == op["projection"])
-            assert e.rule is not None
-            pre = f'st["{e.name}__delay"]' if e.delay else quantised(e.source)  # delayed: what reached the synapse
-            kw = [f"s_pre={pre}[:, :, None]", f"s_post=y_{e.target}[:, None, :]"]
-            for m, index in e.rule.modulators.items():
-                r = routes[f"{e.name}.{m}"]
-                src = local(r.source)
-                sl = f"{src}[:, {r.lo}:{r.hi}]"
-                if fixed:
-                    mf = rule_fmts[e.name][2][m]
-                    sl = f'rt.quantise({sl}, {mf.frac}, {mf.lo}, {mf.hi}, "{mf.overflow}", "{e.name}.{m}", ST)'
-                shaped = {"pre": f"{sl}[:, :, None]", "post": f"{sl}[:, None, :]", "projection": f"{sl}[:, :, None]",
-                          "synapse": f"{sl}.reshape(-1, {e.pre}, {e.post})"}[index]
-                kw.append(f"{mangle(m)}={shaped}")
-            consts = constants_of(e.rule_params)
-            kw += [f'{mangle(q)}=P["{e.name}__{q}"]' for q in e.rule.params if q not in consts]
-            kw.append(f'W0=P["{e.name}__W"]')
-            body.append({"kind": "plasticity", "name": e.name, "rule": e.rule.name, "variant": rule_variant[e.name],
-                         "state": [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'], "kw": kw,
-                         "masked": e.density < 1.0})
-    body += [{"kind": "delay", "name": e.name, "source": quantised(e.source)} for e in projs if e.delay]
-    outputs = {}
-    for oname, o in g.graph["outputs"].items():
-        node = o["node"]
-        kind = ir.node(node).kind
-        if kind == "module" or not fixed:
-            outputs[oname] = local(node)
-        elif kind == "input":
-            outputs[oname] = local(node)
-        else:
-            outputs[oname] = f"rt.dequantise({local(node)}, {out_fmt[node].frac})"
+            body.append(sp.plasticity(op["projection"]))
+    body += [{"kind": "delay", "name": e.name, "source": sp.quantised(e.source)} for e in low.projections if e.delay]
+    outputs = {oname: sp.output(o["node"]) for oname, o in ir.graph.graph["outputs"].items()}
     prof.check_variables()
     all_tables = [t for n in neurons.values() for t in n.tables] + [t for r in rules.values() for t in r.tables]
     meta = {
@@ -925,7 +957,7 @@ def lower(ir: IR, mode: str = "fixed", constants: str = "exact", array: str = "n
         "files": ir.spec.files,
         "profile": {"rounding": prof.rounding, "seed": prof.seed, "t_max": prof.t_max},
         "array": array,
-        "xp": xp,
+        "xp": sp.xp,
     }
 
 
