@@ -109,54 +109,43 @@ def constants_of(pop: PopulationNode) -> dict[str, float]:
     return lowered.constants(pop.params)
 
 
-def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, constants: dict[str, float] | None = None,
-                   variant: str | None = None) -> NeuronKernel:
-    prog: NeuronProgram = neuron_program(model, learnable=learnable, detach_reset=False if exact else None,
-                                         constants=constants)
-    plan = prog.adjoint_plan
-    assert plan is not None
-    pr = TorchPrinter(keep={"I", "t", "s", "arg", "s_det"})
-    fwd = []
-    for a in prog.forward:
-        if a.kind == "spike":
-            fwd.append({"target": "s", "kind": "spike"})
-        else:
-            fwd.append({"target": a.target, "code": pr(a.expr), "kind": a.kind})
-    uses_s_det = any(a.kind == "reset" and "s_det" in {x.name for x in a.expr.symbols()} for a in prog.forward)
-    start = [prog.start[v] for v in prog.state]
-    # the window's forward: values the backward needs are written straight into their window buffers
-    strict = bool(model.spike.strict) if model.spike else False
-    finals = {prog.final[v]: prog.start[v] for v in prog.state}
-    saved_set = set(plan.saved) - set(start)
-    # a threshold `arg = x - theta` read only by the spike and its surrogate: the forward compares x with
-    # theta directly (one kernel fewer a step) and the backward forms arg over the whole window at once
+def _window_name(prog: NeuronProgram, name: str) -> str:
+    """The window buffer [T, ...] that holds ``name``'s value at every step."""
+    if name == prog.out:
+        return "OUT"
+    return {"I": "I_w", "s_det": "s_W" if prog.out != "s" else "OUT"}.get(name, f"{name}_W")
+
+
+def _fused_threshold(prog: NeuronProgram, pr: TorchPrinter) -> tuple[tuple[str, str] | None, Any, list]:
+    """A threshold ``arg = x - theta`` read only by the spike and its surrogate: the forward compares x with
+    theta directly (one kernel fewer a step) and the backward forms arg over the whole window at once.
+    Returns ((x, theta printed) or None, arg's definition, the partials that read arg)."""
     from snnspec.expr.nodes import Binary, Sym
 
+    plan = prog.adjoint_plan
     arg_def = next((a for a in prog.forward if a.target == "arg"), None)
     arg_readers = [p for p in plan.partials if "arg" in {x.name for x in p[1].symbols()}]
-    fused = None
     if (arg_def is not None and isinstance(arg_def.expr, Binary) and arg_def.expr.op == "-"
             and isinstance(arg_def.expr.left, Sym) and arg_def.expr.left.name not in ("I",)
             and {x.name for x in arg_def.expr.right.symbols()} <= set(prog.params)
             and len(arg_readers) <= 1 and all(str(p[1]) == "__surrogate__(arg)" for p in arg_readers)
             and not any("arg" in {x.name for x in a.expr.symbols()} for a in prog.forward if a.kind not in ("spike",) and a.target != "arg")):
-        fused = (arg_def.expr.left.name, pr.top(arg_def.expr.right))
-        saved_set.discard("arg")
-        if fused[0] not in start:
-            saved_set.add(fused[0])
-    def win(name: str) -> str:
-        if name == prog.out:
-            return "OUT"
-        return {"I": "I_w", "s_det": "s_W" if prog.out != "s" else "OUT"}.get(name, f"{name}_W")
+        return (arg_def.expr.left.name, pr.top(arg_def.expr.right)), arg_def, arg_readers
+    return None, arg_def, arg_readers
 
-    wmap: dict[str, Any] = {n: win(n) for n in set(plan.saved) | set(start) | {"I", "s_det"}}
-    wmap["t"] = "tw.unsqueeze(-1)"
+
+def _window_partials(prog: NeuronProgram, pr: TorchPrinter, start: list[str], fused: tuple[str, str] | None,
+                     arg_readers: list) -> list[dict[str, str]]:
+    """The backward's partial derivatives, each formed once over the whole window from the window buffers."""
     from snnspec.expr.diff import rename
 
+    plan = prog.adjoint_plan
+    wmap: dict[str, Any] = {n: _window_name(prog, n) for n in set(plan.saved) | set(start) | {"I", "s_det"}}
+    wmap["t"] = "tw.unsqueeze(-1)"
     partials = [{"name": n, "code": pr(rename(e, wmap)) if w else pr(e)} for n, e, w in plan.partials]
     # arg_W is read by the surrogate only: turn it into σ'(arg) in place (no new window-sized buffer)
     if len(arg_readers) == 1 and str(arg_readers[0][1]) == "__surrogate__(arg)":
-        for i, d in enumerate(partials):
+        for d in partials:
             if d["name"] == arg_readers[0][0]:
                 if fused is not None:  # arg was never stored: form it over the window, then convert it
                     x_w = f"{fused[0]}_W"
@@ -167,9 +156,14 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
                         d["code"] = f"rt.surrogate_grad_inplace(ctx, {x_w}, kind, slope, {fused[1]})"
                 else:
                     d["code"] = "rt.surrogate_grad_inplace(ctx, arg_W, kind, slope)"
-    # a start state the backward never reads needs no slot per step: two slots, used in turn
-    read_back = " ".join(d["code"] for d in partials)
-    rolling = [v for v in start if not re.search(rf"\b{v}_W\b", read_back)]
+    return partials
+
+
+def _forward_window(prog: NeuronProgram, pr: TorchPrinter, fused: tuple[str, str] | None, strict: bool,
+                    uses_s_det: bool, saved_set: set[str], rolling: list[str]) -> list[str]:
+    """One step of the window's forward: values the backward needs are written straight into their window
+    buffers; a start state the backward never reads (``rolling``) uses two slots in turn instead of T."""
+    finals = {prog.final[v]: prog.start[v] for v in prog.state}
 
     def next_slot(v: str) -> str:
         return f"{v}_S__k[(k + 1) % 2]" if v in rolling else f"{v}_W__k[k + 1]"
@@ -201,24 +195,68 @@ def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, c
     for v in prog.state:  # a state variable no equation changes
         if prog.final[v] == prog.start[v]:
             fwin.append(f"{next_slot(prog.start[v])}.copy_({prog.start[v]})")
+    return fwin
 
+
+def _backward_chain(prog: NeuronProgram, start: list[str]) -> dict[str, list]:
+    """The adjoint recurrence's lines, with the per-step views of window buffers formed once before the loop."""
+    plan = prog.adjoint_plan
     chain = _chain_lines(plan, start, {n: e for n, e, _ in plan.partials})
     stepped = sorted(set(re.findall(r"\b(\w+)\[k\]", " ".join(line["code"] for line in chain["lines"]))))
-    for line in chain["lines"]:  # per-step views formed once, before the loop
+    for line in chain["lines"]:
         line["code"] = re.sub(r"\b(\w+)\[k\]", lambda m: f"{m.group(1)}__k[k]" if m.group(1) in stepped else m.group(0), line["code"])
     if stepped:
         chain["prelude"].append(f"{', '.join(x + '__k' for x in stepped)}, = {', '.join(x + '.unbind(0)' for x in stepped)},")
-    in_chain = {x for x, _, _ in plan.chain}
-    params = prog.params
-    param_grads = []
-    for p in params:
+    return chain
+
+
+def _param_grads(prog: NeuronProgram) -> list[tuple[str, str | None]]:
+    """(parameter, its gradient over the window from the kept bars, or None) for each tensor parameter."""
+    plan = prog.adjoint_plan
+    param_grads: list[tuple[str, str | None]] = []
+    for p in prog.params:
         terms = plan.param_terms.get(p)
         if not terms:
             param_grads.append((mangle(p), None))
             continue
         parts = [f"{c}_BAR" if d is None else f"{c}_BAR * {d}" for c, d, w in terms]
         param_grads.append((mangle(p), " + ".join(parts)))
-    saved = sorted(n for n in saved_set if win(n) != "OUT")
+    return param_grads
+
+
+def neuron_context(model: NeuronDef, learnable: set[str], exact: bool = False, constants: dict[str, float] | None = None,
+                   variant: str | None = None) -> NeuronKernel:
+    """The record of one neuron variant: its eager step, the window's forward and the adjoint's backward as
+    PyTorch, and the same window as C where ``native_source`` can print it."""
+    prog: NeuronProgram = neuron_program(model, learnable=learnable, detach_reset=False if exact else None,
+                                         constants=constants)
+    plan = prog.adjoint_plan
+    assert plan is not None
+    pr = TorchPrinter(keep={"I", "t", "s", "arg", "s_det"})
+    fwd = []
+    for a in prog.forward:
+        if a.kind == "spike":
+            fwd.append({"target": "s", "kind": "spike"})
+        else:
+            fwd.append({"target": a.target, "code": pr(a.expr), "kind": a.kind})
+    uses_s_det = any(a.kind == "reset" and "s_det" in {x.name for x in a.expr.symbols()} for a in prog.forward)
+    start = [prog.start[v] for v in prog.state]
+    strict = bool(model.spike.strict) if model.spike else False
+    saved_set = set(plan.saved) - set(start)
+    fused, arg_def, arg_readers = _fused_threshold(prog, pr)
+    if fused is not None:
+        saved_set.discard("arg")
+        if fused[0] not in start:
+            saved_set.add(fused[0])
+    partials = _window_partials(prog, pr, start, fused, arg_readers)
+    read_back = " ".join(d["code"] for d in partials)
+    rolling = [v for v in start if not re.search(rf"\b{v}_W\b", read_back)]
+    fwin = _forward_window(prog, pr, fused, strict, uses_s_det, saved_set, rolling)
+    chain = _backward_chain(prog, start)
+    in_chain = {x for x, _, _ in plan.chain}
+    params = prog.params
+    param_grads = _param_grads(prog)
+    saved = sorted(n for n in saved_set if _window_name(prog, n) != "OUT")
     # the same program as C for the CPU (native_source.py); it writes the bars that parameter gradients read per step,
     # and the partial derivatives those gradients need are formed over the window after it (torch)
     grad_code = " ".join(code for _, code in param_grads if code)
