@@ -316,7 +316,141 @@ def stateless_changed(model: NeuronDef, constants: dict[str, float]) -> set[str]
     return {v for v in prog.state if prog.final[v] != prog.start[v]}
 
 
-def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> dict[str, list]:  # noqa: C901
+@dataclass
+class _BarRow:
+    """One line of the backward loop: ``target = sum(sums) + sum(bar * factor for prods)``, written into ``out``
+    when set. A product is (bar, factor code, whether the factor is a number)."""
+
+    target: str | None
+    sums: list[str]
+    prods: list[tuple[str, str, bool]]
+    out: str | None = None
+
+    def reads(self, name: str) -> bool:
+        return name in self.sums or name in [p[0] for p in self.prods]
+
+
+def _bar_uses(rows: list[_BarRow]) -> dict[str, int]:
+    n: dict[str, int] = {}
+    for r in rows:
+        for name in r.sums + [p[0] for p in r.prods]:
+            n[name] = n.get(name, 0) + 1
+    return n
+
+
+def _drop_aliases(rows: list[_BarRow], protected: set[str]) -> list[_BarRow]:
+    """A pure alias (one sum, no product) of a bar defined in this step or a seed: substituted, no line."""
+    alias: dict[str, str] = {}
+
+    def last_use(name: str) -> int:
+        return max((i for i, r in enumerate(rows) if r.reads(name)), default=-1)
+
+    for i, r in enumerate(rows):
+        r.sums = [alias.get(a, a) for a in r.sums]
+        r.prods = [(alias.get(a, a), b, num) for a, b, num in r.prods]
+        if r.target not in protected and r.target != "g_I[k]" and len(r.sums) == 1 and not r.prods:
+            src = r.sums[0]
+            redefined = next((j for j, q in enumerate(rows) if q.target == src and j > i), None)
+            if redefined is not None and last_use(r.target) > redefined:  # the source changes before the last use
+                continue
+            alias[r.target] = src
+            r.target = None
+    return [r for r in rows if r.target is not None]
+
+
+def _inline_products(rows: list[_BarRow], protected: set[str]) -> list[_BarRow]:
+    """A bar that is one product and feeds one sum is inlined there; only definitions earlier in this step may
+    be (b_* read at the top is last step's)."""
+    n_uses = _bar_uses(rows)
+    defs: dict[str, _BarRow] = {}
+    for r in rows:
+        for name in list(r.sums):
+            d = defs.get(name)
+            if (d is not None and n_uses.get(name) == 1 and not d.sums and len(d.prods) == 1 and not r.prods
+                    and d.target not in protected):
+                r.sums.remove(name)
+                r.prods.append(d.prods[0])
+                d.target = None  # drop the inlined line
+        assert r.target is not None
+        defs[r.target] = r
+    rows = [r for r in rows if r.target is not None]
+    # the input's bar is written straight into g_I[k]
+    target_of_i = next((r for r in rows if r.target == "g_I[k]"), None)
+    if target_of_i is not None and not target_of_i.prods and len(target_of_i.sums) == 1:
+        src = next((r for r in rows if r.target == target_of_i.sums[0]), None)
+        if src is not None:
+            src.out = "g_I[k]"
+            rows.remove(target_of_i)
+    for r in rows:
+        if r.target == "g_I[k]":
+            r.out = "g_I[k]"
+    return rows
+
+
+def _hoist_output_terms(rows: list[_BarRow], prelude: list[str]) -> set[int]:
+    """g_out[k] * (window partial or number) in the row that writes g_I[k]: one product over the whole window
+    before the loop. Returns the rows that now add into g_I[k] in place."""
+    hoisted: set[int] = set()
+    for i, r in enumerate(rows):
+        if r.out != "g_I[k]":
+            continue
+        direct = [p for p in r.prods if p[0] == "g_out[k]" and (p[2] or p[1].endswith("[k]"))]
+        for a, b, num in direct:
+            whole = b if num else b[: -len("[k]")]
+            if i not in hoisted:
+                prelude.append(f"torch.mul(g_out, {whole}, out=g_I)  # the terms straight from the outputs, all steps at once")
+            else:
+                prelude.append(f"g_I.add_(g_out, alpha={whole})" if num else f"g_I.addcmul_(g_out, {whole})")
+            hoisted.add(i)
+            r.prods.remove((a, b, num))
+    return hoisted
+
+
+def _forward_scales(rows: list[_BarRow], carried: set[str], hoisted: set[int], prelude: list[str], epilogue: list[str]) -> None:
+    """Scale forwarding of carried bars b_v = x̄ · number read by exactly one single-kernel row of the next step:
+    never formed in the loop, the factor folded into the kernel that reads it."""
+    n_uses = _bar_uses(rows)
+    for r in list(rows):
+        tgt = r.target
+        if tgt not in carried or r.sums or len(r.prods) != 1 or not r.prods[0][2] or n_uses.get(tgt) != 1:
+            continue
+        user = next(u for u in rows if tgt in u.sums)
+        if len(user.sums) + len(user.prods) > (1 if rows.index(user) in hoisted else 2) or rows.index(user) > rows.index(r):
+            continue
+        bar, factor, _ = r.prods[0]
+        v = tgt[2:]
+        prelude.append(f"c_{v}, f_{v} = {tgt}, 1.0  # {tgt} = c_{v} * f_{v}: the factor is folded into the next step's add")
+        user.sums.remove(tgt)
+        user.prods.append((f"c_{v}", f"f_{v}", True))
+        r.target, r.sums, r.prods, r.out = f"c_{v}, f_{v}", [], [], f"{bar}, {factor}"
+        epilogue.append(f"{tgt} = c_{v} * f_{v}")
+
+
+def _bar_code(r: _BarRow, hoisted: bool) -> str:
+    """One row as the fewest kernels: ``torch.addcmul`` / ``torch.add(..., alpha=c)`` / in-place adds."""
+    sums, prods, out = r.sums, r.prods, r.out
+    if hoisted:  # g_I[k] already holds the hoisted terms: add the rest in place
+        if len(sums) == 1 and not prods:
+            return f"g_I[k].add_({sums[0]})"
+        if not sums and len(prods) == 1:
+            a, b, is_num = prods[0]
+            return f"g_I[k].add_({a}, alpha={b})" if is_num else f"g_I[k].addcmul_({a}, {b})"
+        if not sums and not prods:
+            return "g_I[k]"
+        return "g_I[k].add_(" + " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) + ")"
+    o = f", out={out}" if out else ""
+    if len(sums) == 1 and len(prods) == 1:
+        a, b, is_num = prods[0]
+        return f"torch.add({sums[0]}, {a}, alpha={b}{o})" if is_num else f"torch.addcmul({sums[0]}, {a}, {b}{o})"
+    if not sums and len(prods) == 1 and not prods[0][2]:
+        return f"torch.mul({prods[0][0]}, {prods[0][1]}{o})"
+    if len(sums) == 2 and not prods:
+        return f"torch.add({sums[0]}, {sums[1]}{o})"
+    code = " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) or "zero"
+    return f"{out}.copy_({code})" if out else code
+
+
+def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> dict[str, list]:
     """The backward time loop as few kernels as possible: a bar that is one product and feeds one sum is
     inlined there, ``y + a * b`` becomes ``torch.addcmul`` (``torch.add(..., alpha=c)`` for a number c), and
     the input's bar is written straight into ``g_I[k]``. Two rewrites take kernels out of the loop:
@@ -330,124 +464,27 @@ def _chain_lines(plan: Any, start: list[str], partial_expr: dict[str, Any]) -> d
     Returns ``{"prelude": [...], "lines": [...], "epilogue": [...]}`` (code before, inside and after the loop)."""
     from snnspec.expr.nodes import Num
 
-    rows = []  # [target, sums, prods, out]; a prod is (bar, factor code, factor is a number)
+    rows = []
     for x, seeds, terms in plan.chain:
         target = "g_I[k]" if x == "I" else (f"b_{x}" if x in start else f"{x}_bar")
         sums = list(seeds) + [f"{c}_bar" for c, d, w in terms if d is None]
         prods = [(f"{c}_bar", f"{d}[k]" if w else d, isinstance(partial_expr[d], Num)) for c, d, w in terms if d is not None]
-        rows.append([target, sums, prods, None])
-
-    def uses() -> dict[str, int]:
-        n: dict[str, int] = {}
-        for _, sums, prods, _ in rows:
-            for name in sums + [p[0] for p in prods]:
-                n[name] = n.get(name, 0) + 1
-        return n
-
-    # a pure alias (one sum, no product) of a bar defined in this step or a seed: substituted, no line
+        rows.append(_BarRow(target, sums, prods))
     carried = {f"b_{v}" for v in start}
     kept = {f"{c}_bar" for c in plan.kept_bars}  # stored per step for parameter gradients: keep their names
-    alias: dict[str, str] = {}
-
-    def last_use(name: str) -> int:
-        return max((i for i, r in enumerate(rows) if name in r[1] or name in [p[0] for p in r[2]]), default=-1)
-
-    for i, r in enumerate(rows):
-        r[1] = [alias.get(a, a) for a in r[1]]
-        r[2] = [(alias.get(a, a), b, num) for a, b, num in r[2]]
-        if r[0] not in carried | kept and r[0] != "g_I[k]" and len(r[1]) == 1 and not r[2]:
-            src = r[1][0]
-            redefined = next((j for j, q in enumerate(rows) if q[0] == src and j > i), None)
-            if redefined is not None and last_use(r[0]) > redefined:  # the source changes before the last use
-                continue
-            alias[r[0]] = src
-            r[0] = None
-    rows = [r for r in rows if r[0] is not None]
-    n_uses = uses()
-    defs: dict[str, list] = {}
-    for r in rows:  # only definitions earlier in this step may be inlined (b_* read at the top is last step's)
-        for name in list(r[1]):
-            d = defs.get(name)
-            if (d is not None and n_uses.get(name) == 1 and not d[1] and len(d[2]) == 1 and not r[2]
-                    and d[0] not in carried | kept):
-                r[1].remove(name)
-                r[2].append(d[2][0])
-                d[0] = None  # drop the inlined line
-        defs[r[0]] = r
-    rows = [r for r in rows if r[0] is not None]
-    target_of_i = next((r for r in rows if r[0] == "g_I[k]"), None)
-    if target_of_i is not None and not target_of_i[2] and len(target_of_i[1]) == 1:
-        src = next((r for r in rows if r[0] == target_of_i[1][0]), None)
-        if src is not None:
-            src[3] = "g_I[k]"
-            rows.remove(target_of_i)
-    for r in rows:
-        if r[0] == "g_I[k]":
-            r[3] = "g_I[k]"
-
+    rows = _drop_aliases(rows, carried | kept)
+    rows = _inline_products(rows, carried | kept)
     prelude: list[str] = []
     epilogue: list[str] = []
-    # hoisting: g_out[k] * (window partial or number) in the row that writes g_I[k]
-    hoisted: set[int] = set()
-    for i, r in enumerate(rows):
-        if r[3] != "g_I[k]":
-            continue
-        direct = [p for p in r[2] if p[0] == "g_out[k]" and (p[2] or p[1].endswith("[k]"))]
-        for a, b, num in direct:
-            whole = b if num else b[: -len("[k]")]
-            if i not in hoisted:
-                prelude.append(f"torch.mul(g_out, {whole}, out=g_I)  # the terms straight from the outputs, all steps at once")
-            else:
-                prelude.append(f"g_I.add_(g_out, alpha={whole})" if num else f"g_I.addcmul_(g_out, {whole})")
-            hoisted.add(i)
-            r[2].remove((a, b, num))
-    # scale forwarding of carried bars b_v = x̄ · number, read by exactly one single-kernel row of the next step
-    n_uses = uses()
-    for r in list(rows):
-        tgt = r[0]
-        if tgt not in carried or r[1] or len(r[2]) != 1 or not r[2][0][2] or n_uses.get(tgt) != 1:
-            continue
-        user = next(u for u in rows if tgt in u[1])
-        if len(user[1]) + len(user[2]) > (1 if rows.index(user) in hoisted else 2) or rows.index(user) > rows.index(r):
-            continue
-        bar, factor, _ = r[2][0]
-        v = tgt[2:]
-        prelude.append(f"c_{v}, f_{v} = {tgt}, 1.0  # {tgt} = c_{v} * f_{v}: the factor is folded into the next step's add")
-        user[1].remove(tgt)
-        user[2].append((f"c_{v}", f"f_{v}", True))
-        r[0], r[1], r[2], r[3] = f"c_{v}, f_{v}", [], [], f"{bar}, {factor}"
-        epilogue.append(f"{tgt} = c_{v} * f_{v}")
-
+    hoisted = _hoist_output_terms(rows, prelude)
+    _forward_scales(rows, carried, hoisted, prelude, epilogue)
     lines = []
     for i, r in enumerate(rows):
-        target, sums, prods, out = r
-        if target.startswith("c_") and not sums and not prods:  # a forwarded carried bar
-            lines.append({"target": target, "code": out})
+        assert r.target is not None
+        if r.target.startswith("c_") and not r.sums and not r.prods:  # a forwarded carried bar
+            lines.append({"target": r.target, "code": r.out})
             continue
-        if i in hoisted:  # g_I[k] already holds the hoisted terms: add the rest in place
-            if len(sums) == 1 and not prods:
-                code = f"g_I[k].add_({sums[0]})"
-            elif not sums and len(prods) == 1:
-                a, b, is_num = prods[0]
-                code = f"g_I[k].add_({a}, alpha={b})" if is_num else f"g_I[k].addcmul_({a}, {b})"
-            elif not sums and not prods:
-                code = "g_I[k]"
-            else:
-                code = "g_I[k].add_(" + " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) + ")"
-        else:
-            o = f", out={out}" if out else ""
-            if len(sums) == 1 and len(prods) == 1:
-                a, b, is_num = prods[0]
-                code = f"torch.add({sums[0]}, {a}, alpha={b}{o})" if is_num else f"torch.addcmul({sums[0]}, {a}, {b}{o})"
-            elif not sums and len(prods) == 1 and not prods[0][2]:
-                code = f"torch.mul({prods[0][0]}, {prods[0][1]}{o})"
-            elif len(sums) == 2 and not prods:
-                code = f"torch.add({sums[0]}, {sums[1]}{o})"
-            else:
-                code = " + ".join(sums + [f"{a} * {b}" for a, b, _ in prods]) or "zero"
-                if out:
-                    code = f"{out}.copy_({code})"
-        lines.append({"target": target if target != "g_I[k]" else "g_I_k", "code": code})
+        lines.append({"target": r.target if r.target != "g_I[k]" else "g_I_k", "code": _bar_code(r, i in hoisted)})
     return {"prelude": prelude, "lines": lines, "epilogue": epilogue}
 
 
