@@ -24,7 +24,7 @@ RULE_ROW = {k: scopes.flat_index(k) for k in scopes.RULE_SCOPES}  # i, j, i * Q 
 
 @dataclass
 class GroupPop:
-    """A population stepped in the group: ``N`` neurons, its neuron program and native info (lower.neuron_context)."""
+    """A population stepped in the group: ``N`` neurons, its neuron program and native info (lower_neuron.neuron_context)."""
 
     name: str
     N: int
@@ -36,7 +36,7 @@ class GroupPop:
 
 @dataclass
 class GroupRule:
-    """A plastic projection in the group: its rule program and adjoint (lower.rule_context's native pieces)."""
+    """A plastic projection in the group: its rule program and adjoint (lower_rule.rule_context's native pieces)."""
 
     name: str
     P: int

@@ -1,9 +1,9 @@
 """The records the Torch templates print: one per generated neuron function and one per generated rule function.
 
-``lower.neuron_context`` and ``lower.rule_context`` fill them from the backend-independent programs
+``lower_neuron.neuron_context`` and ``lower_rule.rule_context`` fill them from the backend-independent programs
 (``codegen.neuron_program`` / ``codegen.rule_adjoint``); ``templates/neuron.py.j2`` and ``templates/rule.py.j2``
 read their fields, and the stepped group (``native_group_source``) takes the native pieces. Code fields are
-already target syntax (printed by ``lower.TorchPrinter``); names are mangled.
+already target syntax (printed by ``printer.TorchPrinter``); names are mangled.
 """
 
 from __future__ import annotations
