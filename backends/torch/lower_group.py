@@ -93,8 +93,8 @@ def _group_rule(ir: IR, g: _GroupParts, e: ProjectionEdge, in_group: list[str], 
     """Add the plasticity of ``e`` to the kernel's parts; False where a modulator comes from inside the group."""
     from snnspec.backends.torch import native_group_source as ng
 
-    parts = rule.native_parts
-    assert e.rule is not None and parts is not None
+    adj = rule.native_parts
+    assert e.rule is not None and adj is not None
     mods = {}
     for m, index in e.rule.modulators.items():
         r = routes[f"{e.name}.{m}"]
@@ -104,17 +104,19 @@ def _group_rule(ir: IR, g: _GroupParts, e: ProjectionEdge, in_group: list[str], 
     inside = e.source in in_group
     # an input whose bar is a final's passed through (s_pre of x_pre = a x_pre + s_pre): the step kernel hands
     # the seed back; here the bar is stored like any other (only a start's stays in place, in the frame)
-    n_start = len(parts["state_scopes"])
-    grads = parts["grads"] + [x for x in parts["passthrough"] if x not in parts["inputs"][:n_start]]
-    program = {k: parts[k] for k in ("prog", "inputs", "scopes", "finals", "saved_outputs", "recompute", "adjoint",
-                                     "seeds", "passthrough", "state_scopes", "params")}
+    n_start = len(adj.state_scopes)
+    grads = adj.grad_inputs + [x for x in adj.passthrough if x not in adj.inputs[:n_start]]
+    params = [("W0", "ij")] + [(p, adj.index[p]) for p in adj.params]
     g.grules.append(ng.GroupRule(
         name=e.name, P=e.pre, Q=e.post, pop=g.pop_names.index(e.target),
-        src=-1 if inside else g.win(ir, e.source, window_of), grads=grads, mods=mods, **program,
+        src=-1 if inside else g.win(ir, e.source, window_of), grads=grads, mods=mods, prog=adj.prog,
+        inputs=adj.inputs, scopes=adj.index, finals=adj.final, saved_outputs=adj.saved_outputs,
+        recompute=adj.recompute, adjoint=adj.lines, seeds=adj.seeds, passthrough=list(adj.passthrough),
+        state_scopes=adj.state_scopes, params=params,
         src_pop=g.pop_names.index(e.source) if inside else None,
         src_delay=next((d for d, dn in enumerate(g.dense) if dn.name == e.name), None) if e.delay else None,
-        inverse=parts["rule_adjoint"].inverse()))
-    g.rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in parts["params"][1:]])
+        inverse=adj.inverse()))
+    g.rparams.append([f'P["{e.name}__W"]'] + [f'P["{e.name}__{q}"]' for q, _ in params[1:]])
     g.rstates.append([f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'])
     return True
 

@@ -22,7 +22,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> RuleKernel:
     assert e.rule is not None
     consts = rule_constants(e)
     adj = rule_adjoint(e.rule, e.rule_params, consts)
-    prog, start, final, inputs, params, lines = adj.prog, adj.start, adj.final, adj.inputs, adj.params, adj.lines
+    prog, start, final, inputs, lines = adj.prog, adj.start, adj.final, adj.inputs, adj.lines
     has_bar, live, saved_outputs, recompute = adj.has_bar, adj.live, adj.saved_outputs, adj.recompute
     pr = TorchPrinter(keep={"s_pre", "s_post", "t"})
     adjoint = []
@@ -81,12 +81,7 @@ def rule_context(e: ProjectionEdge, variant: str | None = None) -> RuleKernel:
         for a in prog.forward:
             sc[a.target] = set().union(*(sc[y.name] for y in a.expr.symbols()))
         out_scopes = ["".join(sorted(sc[f])) for f in final]
-    parts = None if native_src is None or bwd_src is None else {
-        "prog": prog, "inputs": inputs, "scopes": scopes, "finals": final, "saved_outputs": saved_outputs,
-        "recompute": recompute, "adjoint": lines, "seeds": seeds, "grads": grad_inputs, "passthrough": list(passthrough),
-        "params": [("W0", "ij")] + [(p, scopes[p]) for p in params],
-        "state_scopes": adj.state_scopes, "rule_adjoint": adj,
-    }
+    parts = None if native_src is None or bwd_src is None else adj  # the stepped group prints its own C from it
     return RuleKernel(
         native_parts=parts,
         native=native_src,

@@ -89,4 +89,4 @@ class RuleKernel:
     out_scopes: list[str]  # index letters of every final over (b, i, j), for the C
     native: str | None  # the forward (and backward) C, or None: the Python only
     native_bwd: dict[str, Any] | None  # how the C backward's arguments map onto inputs and finals
-    native_parts: dict[str, Any] | None  # the pieces the stepped group prints its own C from
+    native_parts: Any  # the codegen.RuleAdjoint the stepped group prints its own C from; None without C
