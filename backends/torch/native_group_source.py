@@ -78,6 +78,14 @@ def _GROUP_POP() -> Any:
     return environment(str(native_source.TEMPLATES)).get_template("group_pop.c.j2").module
 
 
+def _rule_block(r: int, rule: "GroupRule", tag: str, arrays: list[str], bufs: list[str], lines: list[str],
+                tail: list[str]) -> list[str]:
+    """Rule r's block of a step (``templates/group_rule.c.j2``) as lines."""
+    env = environment(str(native_source.TEMPLATES)).get_template("group_rule.c.j2").module
+    x = {"r": r, "P": rule.P, "Q": rule.Q, "tag": tag, "arrays": arrays, "bufs": bufs, "lines": lines, "tail": tail}
+    return str(env.block(x)).split("\n")
+
+
 def _size(scope: str, P: int, Q: int) -> int:
     return scopes.size(scope, P, Q)
 
@@ -250,9 +258,7 @@ class _Printer:
             raise KeyError(rule.name)
         lines, jvals = nest
         assert len(rule.finals) == n_start
-        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
-        L += [f"    REAL_T *S_{v} = t->r{r}f_{v};" for v in jvals]
-        L += ["    " + ln for ln in lines] + ["}"]
+        L = _rule_block(r, rule, "f", jvals, [], lines, [])
         self.arrays_f[r] = jvals
         return L
 
@@ -320,17 +326,13 @@ class _Printer:
         self.arrays_b[r] = arrays
         self.pbars[r] = [(buf, var, _param_size(next(sc for nm, sc in rule.params if nm == var), rule.P, rule.Q),
                           next(q for q, (nm, _) in enumerate(rule.params) if nm == var)) for buf, var, _ in pbars]
-        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
-        L += [f"    REAL_T *S_{v} = t->r{r}b_{v};" for v in arrays]
-        L += [f"    REAL_T *restrict {buf} = t->r{r}_{buf};" for buf, *_ in self.pbars[r]]
-        L += ["    " + ln for ln in lines]
+        tail = []
         # a start whose bar is neither computed nor its final's: zero (the frame still holds the final's)
         for k, x in enumerate(rule.inputs[:n_start]):
             if x not in rule.grads and x not in rule.passthrough:
                 size = _size(rule.state_scopes[k], rule.P, rule.Q)
-                L.append(f"    for (int64_t q = 0; q < {size}; q++) bar[{self.off[('r', r, k)]} + q] = 0;")
-        L += ["}"]
-        return L
+                tail.append(f"for (int64_t q = 0; q < {size}; q++) bar[{self.off[('r', r, k)]} + q] = 0;")
+        return _rule_block(r, rule, "b", arrays, [buf for buf, *_ in self.pbars[r]], lines, tail)
 
     def _rule_inverse(self, r: int) -> list[str]:
         """The rule's step run backwards (``rule.inverse``): its synapse states before step k into ``before``
@@ -362,14 +364,11 @@ class _Printer:
             raise KeyError(rule.name)
         lines, jvals = nest
         self.arrays_i[r] = jvals
-        L = ["{", f"    const int64_t P = {rule.P}, Q = {rule.Q};"]
-        L += [f"    REAL_T *S_{v} = t->r{r}i_{v};" for v in jvals]
-        L += ["    " + ln for ln in lines]
+        tail = []
         for x in inv.unchanged:  # a synapse state the step does not write
             off = self.off[("r", r, start_of[x])]
-            L.append(f"    memcpy(before + {off}, after + {off}, sizeof(REAL_T) * {rule.P * rule.Q});")
-        L += ["}"]
-        return L
+            tail.append(f"memcpy(before + {off}, after + {off}, sizeof(REAL_T) * {rule.P * rule.Q});")
+        return _rule_block(r, rule, "i", jvals, [], lines, tail)
 
     def _pop_backward(self, p: int) -> list[str]:
         x = self._pop_record(p, False)
