@@ -414,29 +414,25 @@ class _Printer:
                 rules_inv = [ln for r in range(len(self.rules)) for ln in self._rule_inverse(r)]
             except KeyError:
                 self.reversible = False
-        S = self.frame
-        g = {"name": self.name, "helpers": native_source._HELPERS, "pops": self.pops, "frame": S, "entries": len(self.off),
-             "small_size": self.small_size, "reversible": self.reversible, "structs": self._structs(),
-             "frame_ptrs": self._frame_ptrs(), "rules_fwd": rules_fwd, "pops_fwd": pops_fwd, "delays_fwd": delays_fwd,
-             "bwd_head": bwd_head, "rules_bwd": rules_bwd, "pops_bwd": pops_bwd, "bwd_tail": bwd_tail, "rules_inv": rules_inv,
-             "tls_alloc": self._tls_alloc(), "tls_free": self._tls_free(), "sum_bars": self._sum_bars(),
-             "ctx_fwd": self._ctx_init(self._fields_fwd()), "ctx_bwd": self._ctx_init(self._fields_bwd()),
-             "ctx_bwdr": self._ctx_init(self._fields_bwdr()),
-             "ptrs_start": self._tensor_ptrs("PS", "s", "sr"), "ptrs_final": self._tensor_ptrs("PF", "f", "fr"),
-             "gather_cp": self._gather(f"c.cp + (b * NS + k / K) * {S}", "src"),
-             "small_save": self._small("c.nf + (b * T + k) * NF", "src", True),
-             "small_restore": self._small("c.nf + (b * T + k) * NF", "before", False),
-             "load_cur": self._load_frame("cur", "s", "sr", False), "load_bar": self._load_frame("bar", "gf", "gfr", True),
-             "load_after": self._load_frame("after", "f", "fr", False), "store_bar": self._store_frame("bar", "gs", "gsr")}
+        entries = [{"e": self.eidx[key], "off": off, "size": self._entry_size(key), "kind": key[0], "i": key[1], "s": key[2]}
+                   for key, off in self.off.items()]
+        small, n = [], 0
+        for key, off in self.small:
+            small.append({"e": self.eidx[key], "off": off, "size": self._entry_size(key), "n": n})
+            n += self._entry_size(key)
+        param_bars = [(f"c.gq{p}_{j}", f"t.LP{p}_{j}", size) for p, pop in enumerate(self.pops)
+                      for j, (_, size) in enumerate(pop.params)]
+        param_bars += [(f"c.grp{r}_{q}", f"t.r{r}_{buf}", size) for r in range(len(self.rules))
+                       for buf, _, size, q in self.pbars.get(r, [])]
+        g = {"name": self.name, "helpers": native_source._HELPERS, "pops": self.pops, "frame": self.frame,
+             "entries": len(self.off), "entries_list": entries, "small": small, "small_size": self.small_size,
+             "reversible": self.reversible, "scratch": self._scratch(),
+             "fields": list(dict.fromkeys(self._fields_fwd() + self._fields_bwd() + self._fields_bwdr())),
+             "fields_fwd": self._fields_fwd(), "fields_bwd": self._fields_bwd(), "fields_bwdr": self._fields_bwdr(),
+             "rules_fwd": rules_fwd, "pops_fwd": pops_fwd, "delays_fwd": delays_fwd, "bwd_head": bwd_head,
+             "rules_bwd": rules_bwd, "pops_bwd": pops_bwd, "bwd_tail": bwd_tail, "rules_inv": rules_inv,
+             "param_bars": param_bars}
         return render(native_source.TEMPLATES, "group.c.j2", g=g)
-
-    def _structs(self) -> list[str]:
-        fields = list(dict.fromkeys(self._fields_fwd() + self._fields_bwd() + self._fields_bwdr()))
-        L = ["struct ctx_SFX {", "    int64_t T, B;", f"    int kind[{max(1, len(self.pops))}];",
-             f"    double slope[{max(1, len(self.pops))}];"]
-        L += [f"    REAL_T *{f};" for f in fields] + ["};"]
-        L += ["struct tls_SFX {"] + [f"    REAL_T *{name};" for name, _ in self._scratch()] + ["};"]
-        return L
 
     def _scratch(self) -> list[tuple[str, int]]:
         """Per-thread arrays: (field, element count)."""
@@ -452,20 +448,6 @@ class _Printer:
             out += [(f"r{r}_{buf}", size) for buf, _, size, _ in self.pbars.get(r, [])]
         return out
 
-    def _ctx_init(self, fields: list[str]) -> list[str]:
-        L = ["struct ctx_SFX c; memset(&c, 0, sizeof c);", "c.T = T; c.B = B;"]
-        L += [f"c.kind[{p}] = (int)kinds[{p}]; c.slope[{p}] = slopes[{p}];" for p in range(len(self.pops))]
-        L += [f"c.{f} = (REAL_T *)p[{k}];" for k, f in enumerate(fields)]
-        return L
-
-    def _tls_alloc(self) -> list[str]:
-        L = ["struct tls_SFX t;"]
-        L += [f"t.{name} = (REAL_T *)calloc({size}, sizeof(REAL_T));" for name, size in self._scratch()]
-        return L
-
-    def _tls_free(self) -> list[str]:
-        return [f"free(t.{name});" for name, _ in self._scratch()]
-
     def _entry_size(self, key: tuple[str, int, int]) -> int:
         kind, i, s = key
         if kind == "p":
@@ -473,11 +455,6 @@ class _Printer:
         if kind == "d":
             return self.pops[self.dense[i].source].N
         return _size(self.rules[i].state_scopes[s], self.rules[i].P, self.rules[i].Q)
-
-    @staticmethod
-    def _prefix(kind: str, prefix_p: str, prefix_r: str) -> str:
-        """The field prefix of a frame entry's tensor: populations', rules' (``..r``) or delay states' (``..d``)."""
-        return prefix_p if kind == "p" else prefix_r if kind == "r" else prefix_r[:-1] + "d"
 
     def _spikes_at_k(self, r: int, x: str) -> str | None:
         """Walking backwards: rule r's ``s_post`` or in-group ``s_pre`` at step k (the populations' outputs the
@@ -509,62 +486,3 @@ class _Printer:
         if forward:
             return f"t->Y{rule.src_pop}"
         return f"c->out{rule.src_pop} + (k * c->B + b) * {self.pops[rule.src_pop].N}"
-
-    def _load_frame(self, dst: str, prefix_p: str, prefix_r: str, zero_if_null: bool) -> list[str]:
-        """Copy row b of the state tensors ``<prefix><p>_<s>`` into the frame ``dst`` (zeros for a null pointer)."""
-        L = []
-        for key, off in self.off.items():
-            kind, i, s = key
-            size = self._entry_size(key)
-            src = f"c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s}"
-            if zero_if_null:
-                L.append(f"if ({src}) memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size}); "
-                         f"else memset({dst} + {off}, 0, sizeof(REAL_T) * {size});")
-            else:
-                L.append(f"memcpy({dst} + {off}, {src} + b * {size}, sizeof(REAL_T) * {size});")
-        return L
-
-    def _store_frame(self, src: str, prefix_p: str, prefix_r: str) -> list[str]:
-        L = []
-        for key, off in self.off.items():
-            kind, i, s = key
-            size = self._entry_size(key)
-            L.append(f"memcpy(c.{self._prefix(kind, prefix_p, prefix_r)}{i}_{s} + b * {size}, {src} + {off}, sizeof(REAL_T) * {size});")
-        return L
-
-    def _small(self, buf: str, frame: str, save: bool) -> list[str]:
-        """Copy the entries that are not per synapse into the small frame ``buf`` from the entries' pointers
-        ``frame`` (``save``), or out of it into the frame ``frame``."""
-        L, n = [], 0
-        for key, off in self.small:
-            size = self._entry_size(key)
-            dst, src = (f"{buf} + {n}", f"{frame}[{self.eidx[key]}]") if save else (f"{frame} + {off}", f"{buf} + {n}")
-            L.append(f"memcpy({dst}, {src}, sizeof(REAL_T) * {size});")
-            n += size
-        return L
-
-    def _gather(self, dst: str, ptrs: str) -> list[str]:
-        """Copy every entry from its pointer in ``ptrs`` into the frame ``dst``."""
-        return [f"memcpy({dst} + {off}, {ptrs}[{self.eidx[key]}], sizeof(REAL_T) * {self._entry_size(key)});"
-                for key, off in self.off.items()]
-
-    def _tensor_ptrs(self, arr: str, prefix_p: str, prefix_r: str) -> list[str]:
-        """``arr[e]``: entry e's row b of the state tensors ``<prefix><i>_<s>``."""
-        return [f"{arr}[{self.eidx[key]}] = c.{self._prefix(key[0], prefix_p, prefix_r)}{key[1]}_{key[2]} + b * {self._entry_size(key)};"
-                for key in self.off]
-
-    def _frame_ptrs(self) -> list[str]:
-        """``frame_ptrs``: the entries' pointers into one frame."""
-        return (["static inline void frame_ptrs_SFX(REAL_T *f, REAL_T **P) {"]
-                + [f"    P[{self.eidx[key]}] = f + {off};" for key, off in self.off.items()] + ["}"])
-
-    def _sum_bars(self) -> list[str]:
-        """After a backward: each thread adds its parameter bars to the gradients, then frees its arrays."""
-        L = []
-        for p, pop in enumerate(self.pops):  # neuron parameter bars
-            for j, (_, size) in enumerate(pop.params):
-                L += ["#pragma omp critical", "{", f"    for (int64_t q = 0; q < {size}; q++) c.gq{p}_{j}[q] += t.LP{p}_{j}[q];", "}"]
-        for r in range(len(self.rules)):  # rule parameter bars
-            for buf, _, size, q in self.pbars.get(r, []):
-                L += ["#pragma omp critical", "{", f"    for (int64_t q = 0; q < {size}; q++) c.grp{r}_{q}[q] += t.r{r}_{buf}[q];", "}"]
-        return L + self._tls_free()
