@@ -133,7 +133,7 @@ def test_bad_profiles_are_located(tmp_path: Path, block: str, message: str) -> N
 @settings(max_examples=60, deadline=None)
 @given(x=st.integers(-(2**40), 2**40), k=st.integers(-8, 30), mode=st.sampled_from(["floor", "nearest"]))
 def test_shift_codes_match_reference(x: int, k: int, mode: str) -> None:
-    from snnspec.backends.fixed.lower import FixedPrinter, Val
+    from snnspec.backends.fixed.printer import FixedPrinter, Val
 
     class P:  # the parts of a profile the printer reads
         rounding = mode

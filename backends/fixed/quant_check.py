@@ -102,7 +102,7 @@ def split_linear(expr: Node, x: str) -> tuple[list[Node], list[tuple[float, Node
 
 def quantised_constant(c: float, const_bits: int) -> float:
     """``c`` as the fixed backend holds a constant: a mantissa of ``const_bits`` with its own exponent."""
-    from snnspec.backends.fixed.lower import int_bits
+    from snnspec.backends.fixed.formats import int_bits
 
     if c == 0:
         return 0.0
@@ -119,7 +119,7 @@ def _range_of(fmt: dict[str, Any]) -> Interval:
 def _param_range(p: Any) -> Interval:
     if p.value is not None:
         return (float(p.value), float(p.value))
-    from snnspec.backends.fixed.lower import init_bound
+    from snnspec.backends.fixed.formats import init_bound
 
     b = init_bound(p.init)
     return (-b, b)
@@ -128,7 +128,8 @@ def _param_range(p: Any) -> Interval:
 def warnings_of(ir: Any, formats: dict[str, dict[str, Any]] | None = None) -> list[str]:
     """Every warning of ``ir`` in its fixed-point profile (see the module docstring); ``formats``: the
     generated module's ``META["formats"]`` when at hand (else the network is lowered to get them)."""
-    from snnspec.backends.fixed.lower import Profile, lower
+    from snnspec.backends.fixed.formats import Profile
+    from snnspec.backends.fixed.lower import lower
 
     fmts = formats if formats is not None else lower(ir)["meta"]["formats"]
     prof = Profile(ir)
