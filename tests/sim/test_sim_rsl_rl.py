@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -68,3 +70,22 @@ def test_load_actor_rejects_other_files(tmp_path) -> None:
     torch.save({"weights": torch.zeros(3)}, tmp_path / "x.pt")
     with pytest.raises(ValueError, match="rsl_rl"):
         load_actor(tmp_path / "x.pt")
+
+
+def test_env_learnable_ppo_overrides_are_typed() -> None:
+    """``benchmarks/env_learnable.py --ppo``: numbers YAML reads as strings (``2e-3``) reach rsl_rl as numbers of
+    the default's type; an unknown key or a non-number is refused with the accepted keys / the key named."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "env_learnable.py"
+    spec = importlib.util.spec_from_file_location("env_learnable", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    algo = mod.train_cfg(schedule="fixed", ppo=["learning_rate=2e-3", "num_mini_batches=8", "clip_param=0.1"])["algorithm"]
+    assert algo["learning_rate"] == 0.002 and isinstance(algo["learning_rate"], float)
+    assert algo["num_mini_batches"] == 8 and isinstance(algo["num_mini_batches"], int)
+    assert algo["clip_param"] == 0.1 and algo["schedule"] == "fixed"
+    with pytest.raises(SystemExit, match="learning_rate"):
+        mod.train_cfg(ppo=["learning_rate=fast"])
+    with pytest.raises(SystemExit, match="num_mini_batches"):
+        mod.train_cfg(ppo=["minibatches=8"])
