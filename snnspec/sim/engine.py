@@ -198,11 +198,7 @@ class QuadrupedSim:
         if k == 0:
             return
         cfg, lay = self.cfg, self.layout
-        params = self.sampler.sample(ids)
-        if cfg.randomization.friction.enabled:
-            params[:, 3] = self.bank.quantise(params[:, 3])
-        self._apply_params(ids, params)
-
+        self._draw_parameters(ids)
         self.command_hold[ids] = False
         self.param_hold[ids] = False
         self.terminated_once[ids] = False
@@ -287,8 +283,9 @@ class QuadrupedSim:
         self._apply_params(ids, params)
         self.param_hold[ids] = True
 
-    def _resample_parameters(self, ids: np.ndarray) -> None:
-        """New parameters mid-episode (``randomization.resampling_time_s``) for robots ``ids``."""
+    def _draw_parameters(self, ids: np.ndarray) -> None:
+        """New parameters for robots ``ids`` from the sampler: at a reset, and mid-episode every
+        ``randomization.resampling_time_s``."""
         params = self.sampler.sample(ids)
         if self.cfg.randomization.friction.enabled:
             params[:, 3] = self.bank.quantise(params[:, 3])
@@ -363,7 +360,7 @@ class QuadrupedSim:
         if self._param_resample_steps:  # new parameters from the next step on (the robots about to reset excepted)
             due = (self.episode_step % self._param_resample_steps == 0) & ~self.param_hold & ~done
             if due.any():
-                self._resample_parameters(np.flatnonzero(due))
+                self._draw_parameters(np.flatnonzero(due))
         info: dict[str, Any] = {"reward_terms": terms, "time_outs": truncated.copy()}
         done_ids = np.flatnonzero(done)
         info["done_ids"] = done_ids
