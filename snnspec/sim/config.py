@@ -169,7 +169,8 @@ class TerminationConfig:
 @dataclass
 class ResetConfig:
     """Per-robot reset: keyframe joints scaled by U(joint_pos_scale) (clipped to the joint range), base linear
-    and angular velocity U(-v, v) per axis (legged_gym's A1 defaults)."""
+    and angular velocity U(-v, v) per axis (legged_gym's A1 defaults); the trunk is raised until no foot starts
+    below the keyframe's feet."""
 
     joint_pos_scale: tuple[float, float] = (0.5, 1.5)
     base_lin_vel: float = 0.5

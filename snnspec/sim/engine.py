@@ -105,6 +105,9 @@ class QuadrupedSim:
         self._s0 = np.empty(lay.nstate)
         mujoco.mj_getState(base, d, self._s0, STATE_SPEC)
         self._q0 = DEFAULT_JOINT_POS.copy()
+        self._kin = d  # scratch data for the reset's foot kinematics
+        self._feet = np.array([base.geom(f"{leg}_foot").id for leg in LEGS])
+        self._key_foot_z = float(self._lowest_foot(self._s0[None, lay.qpos])[0])
 
         self.state = np.tile(self._s0, (n, 1))
         self._ctrl = np.zeros((n, self.decimation, NUM_CTRL))
@@ -186,6 +189,17 @@ class QuadrupedSim:
         return self.state[:, self.layout.qvel]
 
     # ------------------------------------------------------------------ reset
+    def _lowest_foot(self, qpos: np.ndarray) -> np.ndarray:
+        """(k,) world z of the lowest foot sphere's bottom for each row of ``qpos`` (k, nq), on flat ground."""
+        m, d = self.base_model, self._kin
+        out = np.empty(len(qpos))
+        radius = m.geom_size[self._feet, 0]
+        for i, q in enumerate(qpos):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            out[i] = np.min(d.geom_xpos[self._feet, 2] - radius)
+        return out
+
     def reset(self) -> tuple[np.ndarray, np.ndarray]:
         """Reset every robot; returns (obs (N, 48), priv (N, PRIVILEGED_DIM))."""
         self.reset_idx(np.arange(self.num_envs))
@@ -210,6 +224,8 @@ class QuadrupedSim:
         qvel = s[:, lay.qvel]
         joints = qpos[:, 7:] * rng.uniform(r.joint_pos_scale[0], r.joint_pos_scale[1], size=(k, NUM_JOINTS))
         qpos[:, 7:] = np.clip(joints, lay.joint_range[:, 0], lay.joint_range[:, 1])
+        # scaled joints can reach 10 cm below the keyframe's feet: lift the trunk so that no foot starts deeper
+        qpos[:, 2] += np.maximum(0.0, self._key_foot_z - self._lowest_foot(qpos))
         qvel[:, 0:3] = rng.uniform(-r.base_lin_vel, r.base_lin_vel, size=(k, 3))
         qvel[:, 3:6] = rng.uniform(-r.base_ang_vel, r.base_ang_vel, size=(k, 3))
         qvel[:, 6:] = 0.0

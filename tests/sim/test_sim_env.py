@@ -300,3 +300,20 @@ def test_snapshot_restore_continues_bit_for_bit() -> None:
         assert np.array_equal(ra.priv, rb.priv) and np.array_equal(ra.truncated, rb.truncated)
     a.close()
     b.close()
+
+
+def test_perturbed_reset_starts_no_foot_below_the_ground() -> None:
+    """Joints scaled by U(0.5, 1.5) reach up to 10 cm below the keyframe's feet; the reset lifts the trunk so
+    that no foot starts deeper than the keyframe's, and leaves the unperturbed keyframe where it is."""
+    sim = QuadrupedSim(256, EnvConfig.from_dict({"noise": {"enabled": False}}), seed=3)
+    sim.reset()
+    feet = sim._lowest_foot(sim.qpos)
+    assert np.all(feet >= sim._key_foot_z - 1e-9), feet.min()
+    assert sim._key_foot_z > -0.005  # the settled keyframe's feet touch the floor (soft-contact depth)
+    lifted = sim.qpos[:, 2] - sim._s0[sim.layout.qpos][2]
+    assert lifted.max() > 0.03 and lifted.min() >= 0.0  # most scaled legs are longer than the keyframe's
+    sim.close()
+    quiet = QuadrupedSim(2, quiet_config(), seed=0)
+    quiet.reset()
+    np.testing.assert_array_equal(quiet.qpos, np.tile(quiet._s0[quiet.layout.qpos], (2, 1)))
+    quiet.close()
