@@ -3,6 +3,8 @@
     pip install rsl-rl-lib          # or: pip install -e '.[rl]'
     python benchmarks/env_learnable.py                          # 1,024 robots, 30 minutes at most
     python benchmarks/env_learnable.py --max-samples 8e6 --keep-going --save policies/mlp_a1_walk.pt
+    python benchmarks/env_learnable.py --schedule fixed --ppo learning_rate=2e-3 --seed 2 --keep-going \
+        --max-samples 6.2e6 --max-minutes 90     # walked at 4.92M samples and stayed walking (docs/training.md, S2)
 
 The learner is rsl_rl's ``OnPolicyRunner`` with the legged_gym A1 setting: MLP actor and critic 512-256-128 ELU
 with observation normalisation, PPO lr 1e-3 adaptive (desired KL 0.01), 24 steps per robot, 5 epochs x 4
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -31,12 +34,14 @@ import yaml
 from snnspec.sim.config import CommandConfig, EnvConfig
 from snnspec.sim.env import QuadrupedEnv
 from snnspec.sim.observations import quat_rotate_inverse
-from snnspec.sim.rsl_rl_env import RslRlVecEnv
+from snnspec.sim.rsl_rl_env import RslRlVecEnv, load_actor
 
 
-def train_cfg(init_std: float = 1.0, schedule: str = "adaptive", ppo: list[str] | None = None) -> dict:
-    """rsl_rl's runner config (legged_gym's A1 PPO); ``ppo``: ``key=value`` overrides of the algorithm section."""
-    mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": True}
+def train_cfg(init_std: float = 1.0, schedule: str = "adaptive", ppo: list[str] | None = None,
+              obs_normalization: bool = True) -> dict:
+    """rsl_rl's runner config (legged_gym's A1 PPO); ``ppo``: ``key=value`` overrides of the algorithm section;
+    ``obs_normalization=False``: the observation scales alone, as legged_gym's rsl_rl 1.x (no running mean/std)."""
+    mlp = {"hidden_dims": [512, 256, 128], "activation": "elu", "obs_normalization": obs_normalization}
     cfg = {
         "num_steps_per_env": 24,
         "save_interval": 10**9,
@@ -128,16 +133,14 @@ PROBES: dict[str, dict] = {
 
 
 def probe(path: Path, cfg: EnvConfig, seed: int) -> None:
-    """Walk tests of a saved actor under the PROBES variations, one JSON line each."""
-    from rsl_rl.runners import OnPolicyRunner
-
-    venv = RslRlVecEnv(8, cfg, seed=seed)
-    runner = OnPolicyRunner(venv, train_cfg(), log_dir=None, device="cpu")
-    runner.load(str(path))
-    policy = runner.get_inference_policy()
+    """Walk tests of a saved actor (a runner checkpoint or an actor-only one, as under policies/) under the PROBES
+    variations, one JSON line each."""
+    try:
+        policy = load_actor(path)
+    except (OSError, ValueError, RuntimeError, pickle.UnpicklingError) as exc:
+        raise SystemExit(f"--probe {path}: {exc}") from None
     for name, kw in PROBES.items():
         print(json.dumps({"probe": name, **walk_test(policy, cfg, seed, terms=True, **kw)}), flush=True)
-    venv.close()
 
 
 def trunk_velocity(env: QuadrupedEnv) -> np.ndarray:
@@ -196,6 +199,8 @@ def main() -> None:
     ap.add_argument("--keep-going", action="store_true", help="do not stop at the first walk")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--init-std", type=float, default=1.0, help="initial action noise std (legged_gym: 1.0)")
+    ap.add_argument("--no-obs-norm", action="store_true",
+                    help="no empirical observation normalisation (legged_gym's rsl_rl 1.x: the scales alone)")
     ap.add_argument("--schedule", choices=("adaptive", "fixed"), default="adaptive",
                     help="learning rate: adaptive to KL 0.01 (legged_gym) or fixed at 1e-3")
     ap.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE",
@@ -219,7 +224,8 @@ def main() -> None:
         probe(args.probe, cfg, args.eval_seed)
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
-    runner = OnPolicyRunner(venv, train_cfg(args.init_std, args.schedule, args.ppo), log_dir=None, device="cpu")
+    learner = train_cfg(args.init_std, args.schedule, args.ppo, not args.no_obs_norm)
+    runner = OnPolicyRunner(venv, learner, log_dir=None, device="cpu")
     done_before = 0
     if args.resume:
         runner.load(str(args.resume))
@@ -263,6 +269,8 @@ def main() -> None:
             break
     if args.save:
         save_atomically(runner, args.save)
+        last = {"iterations": it, "samples": it * per_iter, **(curve[-1] if curve and curve[-1]["iteration"] == it else {})}
+        args.save.with_suffix(".json").write_text(json.dumps(last) + "\n")
     stays = first_walk is not None and all(r["walks"] for r in curve if r["iteration"] >= first_walk["iteration"])
     print(json.dumps({
         "walks": first_walk is not None,
@@ -274,6 +282,7 @@ def main() -> None:
         "rest_s_per_iteration": round(float(np.median(update_s)), 3),
         "curve": [[r["samples"], round(r["vx"], 3), r["falls"]] for r in curve],
         "num_envs": args.num_envs, "overrides": args.overrides, "schedule": args.schedule, "ppo": args.ppo,
+        "obs_normalization": not args.no_obs_norm,
     }))
     venv.close()
 
