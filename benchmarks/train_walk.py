@@ -11,8 +11,10 @@ phases ``distill`` (DAgger from ``policies/mlp_a1_walk.pt``) then ``pretrain`` (
 walk test: 20 s, scored after 4 s). The SNN's time includes the distillation; the teacher's own training (run H
 of docs/training.md, 44 min) is not repeated here. ``--set`` values go to snnspec (experiment keys) and, for ``env.*`` keys, to the MLP
 too, so both train on the same environment. Prints one JSON line: per contender samples and wall minutes to
-"walks" (null if it did not), its collection and update seconds per iteration, and ``snn_vs_mlp_wall`` (wall
-minutes to walk, SNN over MLP; null unless both walked). Goal: <= 1.0.
+"walks" (null if it did not), its collection and update seconds per iteration and samples/s, and
+``snn_vs_mlp_wall`` (wall minutes to walk, SNN over MLP; null unless both walked; where only the SNN walked,
+``snn_vs_mlp_wall_at_most`` bounds it by the MLP's whole budget). Goal: <= 1.0. ``--device`` reaches the
+snnspec trainer only (the rsl_rl side runs on the CPU).
 """
 
 from __future__ import annotations
@@ -38,9 +40,18 @@ def run_mlp(minutes: float, env_sets: list[str], device: str) -> dict:
     if out.returncode != 0 or not lines:
         return {"error": (out.stderr or out.stdout)[-2000:]}
     r = json.loads(lines[-1])
+    per_iteration = r["samples"] / max(r["iterations"], 1)
     return {"walks": r["walks"], "samples_to_walk": r["samples_to_walk"], "minutes_to_walk": r["minutes_to_walk"],
             "samples": r["samples"], "minutes": r["minutes"], "collect_s_per_iteration": r["env_s_per_iteration"],
-            "update_s_per_iteration": r["rest_s_per_iteration"], "curve": r["curve"]}
+            "update_s_per_iteration": r["rest_s_per_iteration"],
+            "samples_per_s": samples_per_s(per_iteration, r["env_s_per_iteration"], r["rest_s_per_iteration"]),
+            "curve": r["curve"]}
+
+
+def samples_per_s(per_iteration: float, collect_s: float, update_s: float) -> dict:
+    """Throughput of collection and update apart, and of the whole iteration."""
+    rate = lambda s: round(per_iteration / s) if s > 0 else None  # noqa: E731
+    return {"collection": rate(collect_s), "update": rate(update_s), "overall": rate(collect_s + update_s)}
 
 
 def run_snn(minutes: float, sets: list[str], device: str, run_dir: Path) -> dict:
@@ -66,11 +77,13 @@ def run_snn(minutes: float, sets: list[str], device: str, run_dir: Path) -> dict
         fw = summary.get("first_walk")
         if fw and first is None:
             first = {"samples": samples + fw["samples"], "minutes": round(minutes_before + fw["minutes"], 2), "phase": phase}
+        collect_s = round(statistics.median(float(r["time/collect_s"]) for r in rows), 3)
+        update_s = round(statistics.median(float(r["time/update_s"]) for r in rows), 3)
         result["phases"][phase] = {
             "iterations": summary["iterations"], "samples": summary["samples"], "minutes": summary["minutes"],
             "walks": summary["walks"], "last_walk": summary.get("last_walk"),
-            "collect_s_per_iteration": round(statistics.median(float(r["time/collect_s"]) for r in rows), 3),
-            "update_s_per_iteration": round(statistics.median(float(r["time/update_s"]) for r in rows), 3),
+            "collect_s_per_iteration": collect_s, "update_s_per_iteration": update_s,
+            "samples_per_s": samples_per_s(summary["samples"] / max(summary["iterations"], 1), collect_s, update_s),
             "curve": [[int(r["samples"]), float(r["walk/vx"]), int(float(r["walk/falls"]))] for r in rows if r["walk/vx"]],
         }
         samples += summary["samples"]
@@ -100,6 +113,9 @@ def main() -> None:
     m, s = result.get("mlp", {}), result.get("snn", {})
     result["snn_vs_mlp_wall"] = (round(s["minutes_to_walk"] / m["minutes_to_walk"], 3)
                                  if s.get("minutes_to_walk") and m.get("minutes_to_walk") else None)
+    # the MLP used its whole budget without walking: its time to walk is longer, so the ratio is below this
+    result["snn_vs_mlp_wall_at_most"] = (round(s["minutes_to_walk"] / m["minutes"], 3)
+                                         if s.get("minutes_to_walk") and m.get("walks") is False else None)
     print(json.dumps(result))
 
 
