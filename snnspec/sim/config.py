@@ -42,6 +42,10 @@ class CommandConfig:
     frame) instead of a yaw rate, and every policy step the yaw-rate command is
     ``clip(heading_gain * wrap(heading* - heading), ang_vel_yaw)``; without it the yaw rate is drawn from
     ``ang_vel_yaw``. ``QuadrupedSim.set_commands`` overrides all of this per robot until its next reset.
+
+    ``zero_lin_vel_y_prob`` (not legged_gym's; default 0): the probability that a draw's vy is set to 0, so that
+    straight-ahead commands (vy = 0 exactly, the walk test's) are in the training distribution and not a
+    measure-zero set (docs/sim.md, "Learnability").
     """
 
     lin_vel_x: tuple[float, float] = (-1.0, 1.0)
@@ -52,6 +56,7 @@ class CommandConfig:
     heading_gain: float = 0.5
     resampling_time_s: float = 10.0
     min_lin_vel: float = 0.2
+    zero_lin_vel_y_prob: float = 0.0
 
     @classmethod
     def fixed(cls, vx: float, vy: float = 0.0, yaw: float = 0.0) -> CommandConfig:
@@ -235,6 +240,8 @@ class EnvConfig:
         cm = self.commands
         if cm.resampling_time_s < 0 or cm.min_lin_vel < 0 or cm.heading_gain < 0:
             raise ConfigError("commands.resampling_time_s, min_lin_vel and heading_gain must be >= 0")
+        if not 0.0 <= cm.zero_lin_vel_y_prob <= 1.0:
+            raise ConfigError(f"commands.zero_lin_vel_y_prob must be in [0, 1], got {cm.zero_lin_vel_y_prob}")
         for name in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw", "heading"):
             lo, hi = getattr(self.commands, name)
             if lo > hi:

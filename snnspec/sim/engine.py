@@ -262,6 +262,8 @@ class QuadrupedSim:
         lo = np.array([cr.lin_vel_x[0], cr.lin_vel_y[0], yaw_range[0]])
         hi = np.array([cr.lin_vel_x[1], cr.lin_vel_y[1], yaw_range[1]])
         c = self._rng_cmd.uniform(lo, hi, size=(len(ids), 3))
+        if cr.zero_lin_vel_y_prob > 0:  # no extra draw otherwise: the default command stream is unchanged
+            c[:, 1] *= self._rng_cmd.random(len(ids)) >= cr.zero_lin_vel_y_prob
         c[:, :2] *= (np.linalg.norm(c[:, :2], axis=1) >= cr.min_lin_vel)[:, None]
         if cr.heading_command:
             self.heading_target[ids] = c[:, 2]

@@ -29,6 +29,19 @@ def test_small_xy_commands_are_zeroed() -> None:
     sim.close()
 
 
+def test_zero_lin_vel_y_prob_makes_straight_commands() -> None:
+    sim = sim_with({"zero_lin_vel_y_prob": 0.3, "min_lin_vel": 0.0}, n=512)
+    sim.reset()
+    straight = np.mean(sim.commands[:, 1] == 0.0)
+    assert 0.2 < straight < 0.4
+    assert np.all(sim.commands[:, 0] != 0.0)  # vx is left alone
+    sim.close()
+    default = sim_with({"min_lin_vel": 0.0}, n=512)
+    default.reset()
+    assert np.all(default.commands[:, 1] != 0.0)
+    default.close()
+
+
 def test_commands_resampled_every_resampling_time() -> None:
     sim = sim_with({"resampling_time_s": 0.1, "heading_command": False})  # 5 policy steps
     sim.reset()
@@ -139,7 +152,7 @@ def test_no_auto_reset_flags_robots_that_terminated() -> None:
     env.close()
 
 
-@pytest.mark.parametrize("bad", [{"resampling_time_s": -1.0}, {"heading": [1.0, -1.0]}, {"min_lin_vel": -0.1}])
+@pytest.mark.parametrize("bad", [{"resampling_time_s": -1.0}, {"heading": [1.0, -1.0]}, {"min_lin_vel": -0.1}, {"zero_lin_vel_y_prob": 1.5}])
 def test_bad_command_config(bad: dict) -> None:
     with pytest.raises(ConfigError, match="commands"):
         EnvConfig.from_dict({"commands": bad})
