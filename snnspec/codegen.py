@@ -391,7 +391,7 @@ def rule_program(rule: RuleDef, constants: dict[str, float] | None = None) -> Ru
     start = {v: f"{v}__0" for v in rule.state}
     start["W"] = "dW__0"
     forward: list[Assign] = [Assign("W__0", Binary(0, "+", Sym(0, "W0"), Sym(0, "dW__0")))]
-    base: dict[str, Node | str] = {"s_pre": "s_pre", "s_post": "s_post", "t": "t"}
+    base: dict[str, Node | str] = {"s_pre": "s_pre", "s_post": "s_post", "t": "t", "W0": "W0"}
     base.update({p: p for p in rule.params if p not in constants})
     base.update({p: Num(0, v) for p, v in constants.items()})
     base.update({m: m for m in rule.modulators})

@@ -196,7 +196,7 @@ def warnings_of(ir: Any, formats: dict[str, dict[str, Any]] | None = None) -> li
             if f"{e.name}.{v}" in fmts:
                 env[v] = _range_of(fmts[f"{e.name}.{v}"])
         if f"{e.name}.W" in fmts:
-            env["W"] = _range_of(fmts[f"{e.name}.W"])
+            env["W"] = env["W0"] = _range_of(fmts[f"{e.name}.W"])
         for name, node in r.schedules.items():
             values = [evaluate(node, {**consts, "t": float(t)}) for t in range(1, prof.t_max + 1)]
             env[name] = (min(values), max(values))

@@ -25,7 +25,7 @@ from snnspec.spec.models import Init, NeuronModel, Rule
 
 # ------------------------------------------------------------------------------ resolved definitions
 SCOPE_WORDS = scopes.WORDS
-RULE_BUILTINS = {"s_pre": "pre", "s_post": "post", "W": "synapse", "t": "projection"}
+RULE_BUILTINS = {"s_pre": "pre", "s_post": "post", "W": "synapse", "W0": "synapse", "t": "projection"}
 
 
 @dataclass(frozen=True)
@@ -305,6 +305,7 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str], const
                 "parameter": f"cannot assign to parameter '{eq.target}' (parameters are constant during a run; declare it under 'state' to make it change)",
                 "input": f"cannot assign to the input '{eq.target}'",
                 "counter": "cannot assign to the step counter 't'",
+                "initial weight": "cannot assign to 'W0', the weight a plastic synapse starts each episode from (assign to 'W')",
             }.get(kind or "", f"'{eq.target}' is not a state variable of '{loc.name}'{did_you_mean(eq.target, state)}")
             raise loc.error(("update", i), why, col_offset=eq.target_col)
         eq = _integrate(loc, ("update", i), eq, m.method)
@@ -414,10 +415,11 @@ def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None)
     modulators: dict[str, str] = {}
     schedules: dict[str, Node] = {}
     scopes: dict[str, str] = dict(RULE_BUILTINS)
-    kinds: dict[str, str] = {"s_pre": "spike input", "s_post": "spike input", "W": "weight", "t": "counter"}
+    kinds: dict[str, str] = {"s_pre": "spike input", "s_post": "spike input", "W": "weight", "W0": "initial weight",
+                             "t": "counter"}
     for n, (owner, sub, v) in entries.items():
         if n in RULE_BUILTINS:
-            raise owner.error(sub, f"'{n}' is a built-in symbol of every rule (s_pre, s_post, W, t); pick another name", key=True)
+            raise owner.error(sub, f"'{n}' is a built-in symbol of every rule (s_pre, s_post, W, W0, t); pick another name", key=True)
         section = sub[0]
         if section == "parameters":
             params[n] = _param(owner, sub, n, v, env)
@@ -463,6 +465,7 @@ def check_rule(spec: Spec, name: str, consts: Mapping[str, float] | None = None)
                 "modulator": f"cannot assign to the modulator '{eq.target}' (modulators come from routes)",
                 "schedule": f"cannot assign to the schedule '{eq.target}'",
                 "counter": "cannot assign to the step counter 't'",
+                "initial weight": "cannot assign to 'W0', the weight a plastic synapse starts each episode from (assign to 'W')",
             }.get(kind or "", f"'{eq.target}' is not a state variable of rule '{name}'{did_you_mean(eq.target, state)}")
             raise owner.error(sub, why, col_offset=eq.target_col)
         if section in EVENTS:

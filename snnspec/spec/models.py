@@ -188,8 +188,8 @@ class ScheduleRef(Model):
 class Rule(Model):
     """A plasticity rule: state and equations over pre, post and synapse scopes.
 
-    Built-in symbols: ``s_pre`` (pre), ``s_post`` (post), ``W`` (the synapse weight, assignable), ``t``
-    (step counter from 1). ``extends`` merges other rules first (their entries, then these, by name;
+    Built-in symbols: ``s_pre`` (pre), ``s_post`` (post), ``W`` (the synapse weight, assignable), ``W0`` (the
+    weight W starts each episode from, read-only: ``W - W0`` is the plastic part), ``t`` (step counter from 1). ``extends`` merges other rules first (their entries, then these, by name;
     their updates, then these). Each step runs ``update``, then ``on_pre`` gated by the presynaptic spikes,
     then ``on_post`` gated by the postsynaptic ones (``x = f`` there is ``x = x + s * (f - x)``)."""
 
