@@ -206,6 +206,10 @@ def main() -> None:
     ap.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE",
                     help="override a PPO setting, e.g. --ppo num_mini_batches=8 --ppo learning_rate=5e-4")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--eval-set", dest="eval_overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a field for the walk test only, after --set (e.g. train with randomised Kp, "
+                         "test at the nominal one: --set randomization.kp.enabled=true "
+                         "--eval-set randomization.kp.enabled=false)")
     ap.add_argument("--save", type=Path, default=None, help="write the final actor (rsl_rl checkpoint) here")
     ap.add_argument("--log", type=Path, default=None, help="append per-evaluation JSON lines here")
     ap.add_argument("--resume", type=Path, default=None, metavar="CKPT",
@@ -220,8 +224,10 @@ def main() -> None:
 
     cfg = env_config(args.overrides)
     cfg.nthread = args.threads
+    eval_cfg = env_config(args.overrides + args.eval_overrides)
+    eval_cfg.nthread = args.threads
     if args.probe:
-        probe(args.probe, cfg, args.eval_seed)
+        probe(args.probe, eval_cfg, args.eval_seed)
         return
     venv = RslRlVecEnv(args.num_envs, cfg, seed=args.seed)
     learner = train_cfg(args.init_std, args.schedule, args.ppo, not args.no_obs_norm)
@@ -250,7 +256,7 @@ def main() -> None:
         samples = it * per_iter
         minutes = (time.perf_counter() - t0) / 60
         if it % args.eval_every == 0:
-            res = walk_test(runner.get_inference_policy(), cfg, args.eval_seed)
+            res = walk_test(runner.get_inference_policy(), eval_cfg, args.eval_seed)
             runner.alg.train_mode()
             walks = res["vx"] >= 0.35 and res["falls"] == 0
             rec = {"iteration": it, "samples": samples, "minutes": round(minutes, 2), **res, "walks": walks,
@@ -281,7 +287,8 @@ def main() -> None:
         "env_s_per_iteration": round(float(np.median(collect_s)), 3),
         "rest_s_per_iteration": round(float(np.median(update_s)), 3),
         "curve": [[r["samples"], round(r["vx"], 3), r["falls"]] for r in curve],
-        "num_envs": args.num_envs, "overrides": args.overrides, "schedule": args.schedule, "ppo": args.ppo,
+        "num_envs": args.num_envs, "overrides": args.overrides, "eval_overrides": args.eval_overrides,
+        "schedule": args.schedule, "ppo": args.ppo,
         "obs_normalization": not args.no_obs_norm,
     }))
     venv.close()

@@ -89,3 +89,19 @@ def test_env_learnable_ppo_overrides_are_typed() -> None:
         mod.train_cfg(ppo=["learning_rate=fast"])
     with pytest.raises(SystemExit, match="num_mini_batches"):
         mod.train_cfg(ppo=["minibatches=8"])
+
+
+def test_env_learnable_eval_overrides_come_last() -> None:
+    """``--eval-set`` is applied after ``--set`` for the walk test: train with randomised Kp, test at the
+    nominal one."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "env_learnable.py"
+    spec = importlib.util.spec_from_file_location("env_learnable", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    train = ["randomization.kp.enabled=true", "commands.lin_vel_x=[-0.5, 1.0]"]
+    cfg = mod.env_config(train)
+    test = mod.env_config(train + ["randomization.kp.enabled=false"])
+    assert cfg.randomization.kp.enabled and not test.randomization.kp.enabled
+    assert tuple(test.commands.lin_vel_x) == (-0.5, 1.0)
