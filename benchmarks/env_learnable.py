@@ -188,7 +188,15 @@ class TeeLog:
             self.f.flush()
 
 
-def main() -> None:
+def build_configs(args: argparse.Namespace) -> tuple[EnvConfig, EnvConfig]:
+    """The training env's config (``--set``) and the walk test's (``--set``, then ``--eval-set``)."""
+    cfg = env_config(args.overrides)
+    eval_cfg = env_config(args.overrides + args.eval_overrides)
+    cfg.nthread = eval_cfg.nthread = args.threads
+    return cfg, eval_cfg
+
+
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--num-envs", type=int, default=1024)
     ap.add_argument("--seed", type=int, default=0)
@@ -216,16 +224,17 @@ def main() -> None:
                     help="continue from a checkpoint of --save (actor, critic, optimizer; samples count from it)")
     ap.add_argument("--probe", type=Path, default=None, metavar="CKPT",
                     help="no training: walk tests of a saved actor at several commands, noise and reset settings")
-    args = ap.parse_args()
+    return ap
+
+
+def main() -> None:
+    args = parser().parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
 
     from rsl_rl.runners import OnPolicyRunner
 
-    cfg = env_config(args.overrides)
-    cfg.nthread = args.threads
-    eval_cfg = env_config(args.overrides + args.eval_overrides)
-    eval_cfg.nthread = args.threads
+    cfg, eval_cfg = build_configs(args)
     if args.probe:
         probe(args.probe, eval_cfg, args.eval_seed)
         return

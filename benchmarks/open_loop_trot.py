@@ -41,9 +41,8 @@ def trot(variant: str, freq: float, amp: float, lift: float, offsets: int, secon
     })
     sim = QuadrupedSim(offsets, cfg, seed=0, auto_reset=False)
     q0 = DEFAULT_JOINT_POS.copy()
-    if variant in ("sym_q0", "both"):
+    if variant in ("sym_q0", "both"):  # the trot is built around q0; the action stays relative to the env's q0
         q0[[1, 4, 7, 10]] = 0.9
-        sim._q0 = q0
     if variant in ("no_link_com_x", "both"):
         m = sim.base_model
         for leg in LEGS:
@@ -69,6 +68,8 @@ def trot(variant: str, freq: float, amp: float, lift: float, offsets: int, secon
     vx = (sim.state[:, sim.layout.qpos][:, 0] - x_at) / 3.0
     vx = np.where(alive, vx, np.nan)
     sim.close()
+    if not alive.any():
+        return {"variant": variant, "forward": None, "backward": None, "fell": offsets}
     fwd, bwd = int(np.nanargmax(vx)), int(np.nanargmin(vx))
     return {
         "variant": variant, "forward": round(float(vx[fwd]), 3), "forward_offset": round(float(delta[fwd]), 3),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -96,3 +97,23 @@ def test_w0_rule_in_the_group_kernel_equals_eager(monkeypatch: pytest.MonkeyPatc
     assert g1.keys() == g0.keys()
     for k in g0:
         torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
+
+
+def test_w0_in_integer_fixed_point_decays_like_the_float_rule() -> None:
+    """The fixed backend's integer path prints ``W0`` too: with no modulation a plastic part started at 0.5
+    decays as 0.5 (1 - decay)^T, up to the format's resolution."""
+    model = snnspec.load(SPEC, dtype=torch.float64)
+    fx = snnspec.load(SPEC, backend="fixed")
+    fx.load_torch(model)
+    T, B = 10, 2
+    st = fx.init_state(B)
+    assert st["plastic__dW"].dtype.kind == "i", "the default fixed backend runs integers"
+    frac = next(s["format"]["frac"] for s in fx.META["state"] if s["name"] == "plastic__dW")
+    st["plastic__dW"] = np.full_like(st["plastic__dW"], round(0.5 * 2**frac))
+    X = {"x": np.random.default_rng(0).random((T, B, 3)), "m": np.zeros((T, B, 4))}
+    _, end = fx.run(X, st)
+    decay = float(model.tensors()["plastic__decay"].detach())
+    got = fx.float_state(end)["plastic__dW"]
+    want = 0.5 * (1 - decay) ** T
+    assert abs(want - 0.5) > 0.1, "the check needs a visible decay"
+    np.testing.assert_allclose(got, want, atol=T * 2.0**-frac)

@@ -305,7 +305,6 @@ def check_neuron(loc: Located[NeuronModel], rule_names: Mapping[str, str], const
                 "parameter": f"cannot assign to parameter '{eq.target}' (parameters are constant during a run; declare it under 'state' to make it change)",
                 "input": f"cannot assign to the input '{eq.target}'",
                 "counter": "cannot assign to the step counter 't'",
-                "initial weight": "cannot assign to 'W0', the weight a plastic synapse starts each episode from (assign to 'W')",
             }.get(kind or "", f"'{eq.target}' is not a state variable of '{loc.name}'{did_you_mean(eq.target, state)}")
             raise loc.error(("update", i), why, col_offset=eq.target_col)
         eq = _integrate(loc, ("update", i), eq, m.method)

@@ -311,7 +311,8 @@ def test_perturbed_reset_starts_no_foot_below_the_ground() -> None:
     assert np.all(feet >= sim._key_foot_z - 1e-9), feet.min()
     assert sim._key_foot_z > -0.005  # the settled keyframe's feet touch the floor (soft-contact depth)
     lifted = sim.qpos[:, 2] - sim._s0[sim.layout.qpos][2]
-    assert lifted.max() > 0.03 and lifted.min() >= 0.0  # most scaled legs are longer than the keyframe's
+    assert lifted.max() > 0.03 and lifted.min() >= 0.0
+    assert np.mean(lifted > 1e-6) > 0.5, np.mean(lifted > 1e-6)  # most scaled legs reach below the keyframe's feet
     sim.close()
     quiet = QuadrupedSim(2, quiet_config(), seed=0)
     quiet.reset()

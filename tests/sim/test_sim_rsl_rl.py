@@ -100,8 +100,11 @@ def test_env_learnable_eval_overrides_come_last() -> None:
     spec = importlib.util.spec_from_file_location("env_learnable", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    train = ["randomization.kp.enabled=true", "commands.lin_vel_x=[-0.5, 1.0]"]
-    cfg = mod.env_config(train)
-    test = mod.env_config(train + ["randomization.kp.enabled=false"])
+    args = mod.parser().parse_args([
+        "--eval-set", "randomization.kp.enabled=false", "--set", "randomization.kp.enabled=true",
+        "--set", "commands.lin_vel_x=[-0.5, 1.0]", "--threads", "1",
+    ])
+    cfg, test = mod.build_configs(args)
     assert cfg.randomization.kp.enabled and not test.randomization.kp.enabled
-    assert tuple(test.commands.lin_vel_x) == (-0.5, 1.0)
+    assert tuple(test.commands.lin_vel_x) == tuple(cfg.commands.lin_vel_x) == (-0.5, 1.0)
+    assert cfg.nthread == test.nthread == 1
