@@ -72,15 +72,21 @@ def test_load_actor_rejects_other_files(tmp_path) -> None:
         load_actor(tmp_path / "x.pt")
 
 
-def test_env_learnable_ppo_overrides_are_typed() -> None:
-    """``benchmarks/env_learnable.py --ppo``: numbers YAML reads as strings (``2e-3``) reach rsl_rl as numbers of
-    the default's type; an unknown key or a non-number is refused with the accepted keys / the key named."""
+def _env_learnable():  # type: ignore[no-untyped-def]
+    """benchmarks/env_learnable.py as a module (benchmarks/ is not a package)."""
     import importlib.util
 
     path = Path(__file__).resolve().parents[2] / "benchmarks" / "env_learnable.py"
     spec = importlib.util.spec_from_file_location("env_learnable", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_env_learnable_ppo_overrides_are_typed() -> None:
+    """``benchmarks/env_learnable.py --ppo``: numbers YAML reads as strings (``2e-3``) reach rsl_rl as numbers of
+    the default's type; an unknown key or a non-number is refused with the accepted keys / the key named."""
+    mod = _env_learnable()
     algo = mod.train_cfg(schedule="fixed", ppo=["learning_rate=2e-3", "num_mini_batches=8", "clip_param=0.1"])["algorithm"]
     assert algo["learning_rate"] == 0.002 and isinstance(algo["learning_rate"], float)
     assert algo["num_mini_batches"] == 8 and isinstance(algo["num_mini_batches"], int)
@@ -94,12 +100,7 @@ def test_env_learnable_ppo_overrides_are_typed() -> None:
 def test_env_learnable_eval_overrides_come_last() -> None:
     """``--eval-set`` is applied after ``--set`` for the walk test: train with randomised Kp, test at the
     nominal one."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "env_learnable.py"
-    spec = importlib.util.spec_from_file_location("env_learnable", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _env_learnable()
     args = mod.parser().parse_args([
         "--eval-set", "randomization.kp.enabled=false", "--set", "randomization.kp.enabled=true",
         "--set", "commands.lin_vel_x=[-0.5, 1.0]", "--threads", "1",
