@@ -276,7 +276,7 @@ class _TrainProgress:
 def adapt_test(
     run_dir: Annotated[Optional[Path], typer.Argument(help="a run directory of snnspec train: its pretrain, plastic, sma and estimator policies are compared", show_default=False, metavar="RUN")] = None,
     policy: Annotated[list[str], typer.Option("--policy", metavar="LABEL=DIR", help="another contender: a policy folder under a label (repeatable), e.g. 'non-adaptive SNN=policies/sma_nonplastic_cpu'")] = [],
-    scenario: Annotated[list[str], typer.Option("--scenario", metavar="NAME", help="motor_gain (1.0 -> 0.8) or kp (20 -> 12.5); repeatable (default: both)")] = [],
+    scenario: Annotated[list[str], typer.Option("--scenario", metavar="NAME", help="motor_gain (1.0 -> 0.8), kp (20 -> 12.5), or PARAM=FROM:TO with PARAM one of motor_gain, kp, kd, friction (e.g. kp=20:15); repeatable (default: motor_gain and kp)")] = [],
     robots: Annotated[int, typer.Option("--robots", min=1, help="robots per contender and scenario")] = 64,
     seconds: Annotated[float, typer.Option("--seconds", min=6.0, help="episode length (s)")] = 20.0,
     step_at: Annotated[float, typer.Option("--step-at", min=5.0, help="when the parameter steps (s)")] = 10.0,
@@ -288,7 +288,7 @@ def adapt_test(
     """Step a motor parameter mid-episode and compare how the policies recover.
 
     Flat ground, a 0.5 m/s forward command, nominal parameters until --step-at, then the motor gain 1.0 -> 0.8
-    (or Kp 20 -> 12.5) without a reset. Prints per contender the forward velocity and tracking reward in the
+    (or Kp 20 -> 12.5, or any --scenario PARAM=FROM:TO) without a reset. Prints per contender the forward velocity and tracking reward in the
     5 s before the step, the first 2 s after it and the last 5 s; writes adapt_test.json, the velocity over
     time and, for plastic policies, modulators, ||dW|| and a spike raster of the plastic layer."""
 
@@ -311,9 +311,11 @@ def adapt_test(
         pairs = at.contenders(run_dir, named)
         if not pairs:
             _fail("error: no policies to test: give a run directory with trained phases, or --policy LABEL=DIR")
-        bad = [s for s in scenario if s not in at.SCENARIOS]
-        if bad:
-            _fail(f"error: --scenario {bad[0]}: choose from {', '.join(at.SCENARIOS)}")
+        for sc in scenario:
+            try:
+                at.parse_scenario(sc)
+            except at.ScenarioError as exc:
+                _fail(f"error: --scenario {exc}")
         if step_at + 2 > seconds or seconds - 5 < step_at:
             _fail(f"error: --step-at {step_at:g} must leave at least 5 s after it (--seconds {seconds:g})")
         configure_threads(threads)
@@ -329,7 +331,7 @@ def adapt_test(
         target = out or ((run_dir / "adapt_test") if run_dir is not None else Path("adapt_test"))
         traces, report = [], {"robots": robots, "seconds": seconds, "step_at": step_at, "seed": seed, "results": []}
         for sc in scenario or list(at.SCENARIOS):
-            typer.echo(f"\n{at.SCENARIOS[sc][3]} at t = {step_at:g} s ({robots} robots, {seconds:g}-s episodes, command 0.5 m/s)")
+            typer.echo(f"\n{at.parse_scenario(sc)[3]} at t = {step_at:g} s ({robots} robots, {seconds:g}-s episodes, command 0.5 m/s)")
             typer.echo(f"{'contender':<22} {'vx before':>9} {'first 2s':>9} {'last 5s':>9}   {'track before':>12} {'first 2s':>9} {'last 5s':>9}  falls")
             for label, folder, pol, held in loaded:
                 tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed, frozen=held)

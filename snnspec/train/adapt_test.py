@@ -2,7 +2,8 @@
 
 ``robots`` robots on flat ground walk a fixed (0.5, 0, 0) command for ``seconds`` without auto-reset, all with
 the nominal parameters (motor gain 1, Kp 20, Kd 0.5, friction 1), until at ``step_at`` seconds one parameter
-steps (``QuadrupedEnv.set_parameters``, no reset): the motor gain 1.0 -> 0.8, or Kp 20 -> 12.5. Per control
+steps (``QuadrupedEnv.set_parameters``, no reset): the motor gain 1.0 -> 0.8, or Kp 20 -> 12.5 (the issue's two),
+or any ``PARAM=FROM:TO`` of motor_gain, kp, kd, friction (``kp=20:15``: a step a base policy survives). Per control
 step it records the mean over robots of the trunk-frame forward velocity and of the tracking reward
 exp(-|v_xy - c_xy|^2 / 0.25) (legged_gym's, unscaled, in [0, 1]); for a plastic policy also the modulators
 (the output of the module feeding them: mu, phi or the learned constants), the Frobenius norm of each robot's
@@ -25,10 +26,40 @@ SCENARIOS: dict[str, tuple[int, float, float, str]] = {
     "kp": (1, 20.0, 12.5, "Kp 20 -> 12.5"),
 }
 NOMINAL = (1.0, 20.0, 0.5, 1.0)  # motor gain, Kp, Kd, friction
+PARAMETERS = ("motor_gain", "kp", "kd", "friction")  # the order of QuadrupedEnv.set_parameters' columns
+_LABELS = ("motor gain", "Kp", "Kd", "friction")
 TRACKING_SIGMA = 0.25
 #: the labels of a run directory's phases, in the order they are compared
 RUN_PHASES = {"pretrain": "non-adaptive SNN", "plastic": "plastic SNN (no mu)", "sma": "SMA (mu, expert)",
               "estimator": "SMA (phi)"}
+
+
+class ScenarioError(ValueError):
+    """A scenario that is neither a named one nor PARAM=FROM:TO."""
+
+
+def parse_scenario(text: str) -> tuple[int, float, float, str]:
+    """(parameter index, value before, value after, label) of a named scenario or of ``PARAM=FROM:TO``."""
+    if text in SCENARIOS:
+        return SCENARIOS[text]
+    name, sep, values = text.partition("=")
+    lo, sep2, hi = values.partition(":")
+    if not sep or not sep2 or name not in PARAMETERS:
+        raise ScenarioError(f"{text}: expected one of {', '.join(SCENARIOS)}, or PARAM=FROM:TO with PARAM one of "
+                            f"{', '.join(PARAMETERS)} (e.g. kp=20:15)")
+    try:
+        before, after = float(lo), float(hi)
+    except ValueError:
+        raise ScenarioError(f"{text}: FROM and TO must be numbers (e.g. kp=20:15)") from None
+    if not (before > 0 and after > 0 and np.isfinite(before) and np.isfinite(after)):
+        raise ScenarioError(f"{text}: FROM and TO must be positive")
+    index = PARAMETERS.index(name)
+    return index, before, after, f"{_LABELS[index]} {before:g} -> {after:g}"
+
+
+def slug(text: str) -> str:
+    """A file-name part for a scenario (``kp=20:15`` -> ``kp_20_15``)."""
+    return "".join(c if c.isalnum() or c == "." else "_" for c in text)
 
 
 @dataclass
@@ -104,7 +135,7 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
     from snnspec.sim.env import QuadrupedEnv
     from snnspec.train.walk_test import eval_config, trunk_velocity
 
-    index, before, after, _ = SCENARIOS[scenario]
+    index, before, after, _ = parse_scenario(scenario)
     cfg = eval_config(EnvConfig(), command).to_dict()
     cfg["episode_length_s"] = seconds + 1.0
     frames = policy.net.META["inputs"].get("history", {}).get("history")
@@ -166,8 +197,9 @@ def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for scenario in dict.fromkeys(t.scenario for t in traces):
-        ts = [t for t in traces if t.scenario == scenario]
+    for name in dict.fromkeys(t.scenario for t in traces):
+        ts = [t for t in traces if t.scenario == name]
+        label = parse_scenario(name)[3]
         fig, ax = plt.subplots(figsize=(9, 4))
         for t in ts:
             w = min(25, len(t.vx))  # a 0.5-s moving average, centred, over full windows only
@@ -176,10 +208,10 @@ def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
         ax.axvline(ts[0].step_at, color="k", ls="--", lw=1)
         ax.axhline(0.5, color="grey", ls=":", lw=1)
         ax.set(xlabel="time (s)", ylabel="forward velocity (m/s, 0.5-s mean)", xlim=(0, seconds),
-               title=f"{SCENARIOS[scenario][3]} at t = {ts[0].step_at:g} s")
+               title=f"{label} at t = {ts[0].step_at:g} s")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        path = out / f"velocity_{scenario}.png"
+        path = out / f"velocity_{slug(name)}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
@@ -192,7 +224,7 @@ def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
                 m = t.modulators[:, a:b]
                 axes[0].plot(time_s, m.mean(1), color=color, label=f"{mname} (mean over {b - a})")
                 axes[0].fill_between(time_s, m.min(1), m.max(1), color=color, alpha=0.15)
-            axes[0].set(ylabel="modulator", title=f"{t.name}: {SCENARIOS[scenario][3]}")
+            axes[0].set(ylabel="modulator", title=f"{t.name}: {label}")
             axes[0].legend(fontsize=8)
             axes[1].plot(time_s, t.dw_norm, color="k")
             axes[1].set(ylabel="||dW|| (mean over robots)")
@@ -206,8 +238,8 @@ def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
                 axes[2].axvline(t.step_at, color="r", ls="--", lw=1)
                 axes[2].set(xlabel="time (s)", ylabel=f"{t.layer} neuron (robot 0)")
             fig.tight_layout()
-            slug = "".join(c if c.isalnum() else "_" for c in t.name).strip("_").lower()
-            path = out / f"plastic_{slug}_{scenario}.png"
+            who = "".join(c if c.isalnum() else "_" for c in t.name).strip("_").lower()
+            path = out / f"plastic_{who}_{slug(name)}.png"
             fig.savefig(path, dpi=110)
             plt.close(fig)
             written.append(path)

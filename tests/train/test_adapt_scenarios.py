@@ -1,0 +1,52 @@
+"""adapt-test's scenarios: the issue's two by name, any parameter step as PARAM=FROM:TO, located errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from snnspec.train import adapt_test as at
+
+ROOT = Path(__file__).resolve().parents[2]
+POLICY = ROOT / "policies" / "sma_nonplastic_cpu"
+
+
+def test_named_and_custom_scenarios_parse() -> None:
+    assert at.parse_scenario("motor_gain") == (0, 1.0, 0.8, "motor gain 1.0 -> 0.8")
+    assert at.parse_scenario("kp") == (1, 20.0, 12.5, "Kp 20 -> 12.5")
+    assert at.parse_scenario("kp=20:15") == (1, 20.0, 15.0, "Kp 20 -> 15")
+    assert at.parse_scenario("friction=1:0.3")[:3] == (3, 1.0, 0.3)
+    assert at.parse_scenario("kd=0.5:0.25")[:3] == (2, 0.5, 0.25)
+    assert at.slug("kp=20:15") == "kp_20_15" and at.slug("motor_gain") == "motor_gain"
+
+
+@pytest.mark.parametrize("text, cause", [("kp=20", "PARAM=FROM:TO"), ("mass=1:2", "PARAM=FROM:TO"),
+                                         ("kp=a:15", "must be numbers"), ("kp=20:-1", "positive"),
+                                         ("kp=20:nan", "positive"), ("gain", "PARAM=FROM:TO")])
+def test_bad_scenarios_say_why(text: str, cause: str) -> None:
+    with pytest.raises(at.ScenarioError, match=cause):
+        at.parse_scenario(text)
+
+
+@pytest.mark.skipif(not (POLICY / "weights.pt").is_file(), reason="the committed non-adaptive SNN is not here")
+def test_a_custom_step_changes_the_robot_only_after_it() -> None:
+    from snnspec import policy as policy_io
+
+    pol = policy_io.load(POLICY)
+    kw = dict(robots=4, seconds=3.0, step_at=1.5, seed=5)
+    same = at.run(pol, "x", "kp=20:20", **kw)
+    soft = at.run(pol, "x", "kp=20:10", **kw)
+    k = int(round(1.5 / same.dt))
+    assert np.array_equal(same.vx[:k], soft.vx[:k])  # identical robots until the step
+    assert not np.allclose(same.vx[k + 5:], soft.vx[k + 5:])  # softer legs after it
+
+
+def test_the_cli_rejects_a_bad_scenario_before_loading_anything() -> None:
+    r = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", f"x={POLICY}",
+                        "--scenario", "kp=20"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 2 and "--scenario kp=20" in r.stderr and "PARAM=FROM:TO" in r.stderr
+    assert "Traceback" not in r.stderr
