@@ -78,16 +78,23 @@ class Trace:
     raster: np.ndarray | None = None  # [S, N] robot 0's post spikes (the control step's last network step)
     layer: str = ""
     split: list[tuple[str, int, int]] = field(default_factory=list)  # (modulator name, start, end) of the routes
+    vx_robots: np.ndarray | None = None  # [S, R] every robot's forward velocity
 
     def window(self, a: float, b: float) -> slice:
         return slice(int(round(a / self.dt)), int(round(b / self.dt)))
 
+    def windows(self, seconds: float) -> dict[str, slice]:
+        """The summary's windows: 5 s before the step, the first 2 s after it, the episode's last 5 s."""
+        return {"before": self.window(self.step_at - 5, self.step_at), "after_2s": self.window(self.step_at, self.step_at + 2),
+                "last_5s": self.window(seconds - 5, seconds)}
+
     def summary(self, seconds: float) -> dict[str, Any]:
-        w = {"before": self.window(self.step_at - 5, self.step_at), "after_2s": self.window(self.step_at, self.step_at + 2),
-             "last_5s": self.window(seconds - 5, seconds)}
+        w = self.windows(seconds)
         out: dict[str, Any] = {"falls": self.falls}
         for k, s in w.items():
             out[f"vx_{k}"] = round(float(self.vx[s].mean()), 4)
+            if self.vx_robots is not None and self.vx_robots.shape[1] > 1:  # over robots: each robot's window mean
+                out[f"vx_{k}_se"] = round(_standard_error(self.vx_robots[s].mean(0)), 4)
             out[f"tracking_{k}"] = round(float(self.tracking[s].mean()), 4)
         out["recovered"] = round(out["vx_last_5s"] - out["vx_after_2s"], 4)
         out["retained"] = round(out["vx_last_5s"] / out["vx_before"], 4) if out["vx_before"] else None
@@ -103,6 +110,24 @@ class Trace:
             out["modulator_mean_abs"] = float(np.abs(before).mean())
             out["modulator_shift"] = float(np.abs(after - before).mean())  # did the modulators see the change?
         return out
+
+
+def _standard_error(x: np.ndarray) -> float:
+    return float(x.std(ddof=1) / np.sqrt(len(x)))
+
+
+def paired_effect(a: Trace, b: Trace, seconds: float) -> dict[str, float]:
+    """Mean and standard error over robots of ``a``'s forward velocity minus ``b``'s, per summary window, for two
+    traces of the same robots (same seed and scenario): e.g. a plastic policy against itself with dW held at 0.
+    Pairing removes the robots' own scatter, so this resolves far smaller differences than two means do."""
+    if a.vx_robots is None or b.vx_robots is None or a.vx_robots.shape != b.vx_robots.shape:
+        raise ValueError("paired_effect needs two traces of the same robots")
+    out = {}
+    for k, s in a.windows(seconds).items():
+        d = a.vx_robots[s].mean(0) - b.vx_robots[s].mean(0)
+        out[k] = round(float(d.mean()), 4)
+        out[f"{k}_se"] = round(_standard_error(d), 4) if len(d) > 1 else float("nan")
+    return out
 
 
 def plastic_layer(policy: Any) -> tuple[str, str, str, list[tuple[str, int, int]]] | None:
@@ -156,7 +181,7 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
         steps = int(round(seconds / env.dt))
         k_step = int(round(step_at / env.dt))
         raster_from, raster_to = k_step - int(raster_s / env.dt), k_step + int(raster_s / env.dt)
-        vx, track, mods, dws, raster = [], [], [], [], []
+        vx, track, mods, dws, raster, per_robot = [], [], [], [], [], []
         dev = policy.device
         hist = policy.reads_history
         for k in range(steps):
@@ -177,6 +202,7 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
             obs, priv, *_ = env.step(action.to("cpu"))
             v = trunk_velocity(env.sim)
             vx.append(float(v[:, 0].mean()))
+            per_robot.append(np.asarray(v[:, 0], dtype=np.float64))
             err = (v[:, 0] - command[0]) ** 2 + (v[:, 1] - command[1]) ** 2
             track.append(float(np.exp(-err / TRACKING_SIGMA).mean()))
         falls = int(env.terminated_once.sum())
@@ -184,7 +210,8 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
         env.close()
     return Trace(name, scenario, env.dt, step_at, np.array(vx), np.array(track), falls,
                  np.array(mods) if mods else None, np.array(dws) if dws else None,
-                 np.array(raster) if raster else None, layer[1] if layer else "", layer[3] if layer else [])
+                 np.array(raster) if raster else None, layer[1] if layer else "", layer[3] if layer else [],
+                 np.array(per_robot))
 
 
 def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:

@@ -37,12 +37,19 @@ def test_a_custom_step_changes_the_robot_only_after_it() -> None:
     from snnspec import policy as policy_io
 
     pol = policy_io.load(POLICY)
-    kw = dict(robots=4, seconds=3.0, step_at=1.5, seed=5)
+    kw = dict(robots=4, seconds=7.0, step_at=5.0, seed=5)
     same = at.run(pol, "x", "kp=20:20", **kw)
     soft = at.run(pol, "x", "kp=20:10", **kw)
-    k = int(round(1.5 / same.dt))
+    k = int(round(5.0 / same.dt))
     assert np.array_equal(same.vx[:k], soft.vx[:k])  # identical robots until the step
     assert not np.allclose(same.vx[k + 5:], soft.vx[k + 5:])  # softer legs after it
+    # the paired difference per window: exactly 0 before the step, and a per-robot standard error beside it
+    e = at.paired_effect(soft, same, 7.0)
+    assert e["before"] == 0.0 and e["before_se"] == 0.0 and e["after_2s"] != 0.0 and e["after_2s_se"] > 0
+    assert e["last_5s"] == round(float((soft.vx_robots[-250:].mean(0) - same.vx_robots[-250:].mean(0)).mean()), 4)
+    assert soft.vx_robots.shape == (350, 4) and np.allclose(soft.vx_robots.mean(1), soft.vx)
+    s = soft.summary(7.0)
+    assert s["vx_before_se"] == round(float(soft.vx_robots[:250].mean(0).std(ddof=1) / 2), 4)
 
 
 def test_the_cli_rejects_a_bad_scenario_before_loading_anything() -> None:

@@ -113,6 +113,9 @@ def test_adapt_test_compares_policies_across_a_mid_episode_step(run: Path, tmp_p
     # --frozen adds the plastic contender with its plasticity off, and only that one
     assert set(res) == {"non-adaptive", "SMA", "SMA, dW=0"} and "dW_norm_last_5s" in res["SMA"] and "dW_norm_last_5s" not in res["non-adaptive"]
     assert res["SMA"]["dW_norm_last_5s"] > 0 and res["SMA, dW=0"]["dW_norm_last_5s"] == 0 and res["SMA, dW=0"]["frozen"]
+    # the ablation comes with the paired difference to its plastic twin, printed and in the JSON
+    assert set(res["SMA, dW=0"]["plasticity_effect"]) >= {"before", "before_se", "last_5s", "last_5s_se"}
+    assert "plasticity_effect" not in res["SMA"] and "SMA minus dW=0" in r.stdout and "vx_last_5s_se" in res["SMA"]
     assert (out / "velocity_kp.png").stat().st_size > 1000 and (out / "plastic_sma_kp.png").stat().st_size > 1000
     bad = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", "x=/nonexistent"],
                          capture_output=True, text=True, timeout=60, cwd=ROOT)
