@@ -17,7 +17,9 @@ terminated scores nothing. Variants:
 
 Prints one JSON line per variant: best forward and backward speed with their offsets, and the speed of every
 offset. ``--mirrored`` drives the feet along mirror-image paths instead (inverse kinematics), one robot
-forwards and one backwards, over a grid of frequencies, strides (0: stepping in place) and lift heights.
+forwards and one backwards, over a grid of frequencies, strides (0: stepping in place) and lift heights;
+``--inertia legged_gym`` gives it legged_gym's A1 trunk and hip inertials (its URDF: trunk CoM 12.7 mm further
+forward, 50 % more pitch inertia) instead of the shipped Menagerie figures.
 """
 
 from __future__ import annotations
@@ -96,8 +98,34 @@ def leg_ik(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return thigh, calf
 
 
+#: legged_gym's A1 URDF (resources/robots/a1/urdf/a1.urdf) where it differs from the shipped model's inertials
+LEGGED_GYM_TRUNK_COM = (0.012731, 0.002186, 0.000515)
+LEGGED_GYM_TRUNK_INERTIA = ((0.01683993, 8.3902e-05, 0.000597679), (8.3902e-05, 0.056579028, 2.5134e-05),
+                            (0.000597679, 2.5134e-05, 0.064713601))
+LEGGED_GYM_HIP_COM = (0.003311, 0.000635, 3.1e-05)  # x negative on the front hips, y negative on the right
+
+
+def use_legged_gym_inertials(model) -> None:
+    """Give a loaded model legged_gym's trunk CoM and full inertia tensor and its hip CoMs."""
+    import mujoco
+
+    from snnspec.sim.robot import LEGS
+
+    t = model.body("trunk").id
+    model.body_ipos[t] = LEGGED_GYM_TRUNK_COM
+    w, v = np.linalg.eigh(np.array(LEGGED_GYM_TRUNK_INERTIA))
+    if np.linalg.det(v) < 0:
+        v[:, 0] *= -1
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, v.flatten())
+    model.body_inertia[t], model.body_iquat[t] = w, quat
+    for leg in LEGS:
+        x, y, z = LEGGED_GYM_HIP_COM
+        model.body_ipos[model.body(f"{leg}_hip").id] = (x if leg[0] == "R" else -x, y if leg[1] == "L" else -y, z)
+
+
 def mirrored_trot(freq: float, stride: float, height: float, kp: float = 20.0, kd: float = 0.5,
-                  seconds: float = 5.0) -> dict:
+                  seconds: float = 5.0, inertia: str = "shipped") -> dict:
     """Robot 0 trots forwards, robot 1 backwards, with foot paths that are exact fore-aft mirror images
     (a half-ellipse of ``stride`` by ``height`` m around q0's foot position, solved by inverse kinematics)."""
     from snnspec.sim.config import EnvConfig
@@ -112,6 +140,8 @@ def mirrored_trot(freq: float, stride: float, height: float, kp: float = 20.0, k
         "control": {"kp": kp, "kd": kd},
     })
     sim = QuadrupedSim(2, cfg, seed=0, auto_reset=False)
+    if inertia == "legged_gym":
+        use_legged_gym_inertials(sim.base_model)  # friction 1 robots step the base model itself
     sim.reset()
     q0 = DEFAULT_JOINT_POS
     x0, z0 = foot_of(q0[[1, 4, 7, 10]], q0[[2, 5, 8, 11]])
@@ -133,7 +163,7 @@ def mirrored_trot(freq: float, stride: float, height: float, kp: float = 20.0, k
             x_at = sim.state[:, sim.layout.qpos][:, 0].copy()
     vx = (sim.state[:, sim.layout.qpos][:, 0] - x_at) / 3.0
     sim.close()
-    return {"kp": kp, "kd": kd, "freq": freq, "stride": stride, "height": height,
+    return {"kp": kp, "kd": kd, "inertia": inertia, "freq": freq, "stride": stride, "height": height,
             "forward": round(float(vx[0]), 3) if alive[0] else None,
             "backward": round(float(vx[1]), 3) if alive[1] else None}
 
@@ -150,12 +180,14 @@ def main() -> None:
                          "(stride 0: stepping in place)")
     ap.add_argument("--kp", type=float, default=20.0, help="with --mirrored (the paper: 20)")
     ap.add_argument("--kd", type=float, default=0.5, help="with --mirrored (the paper: 0.5)")
+    ap.add_argument("--inertia", choices=["shipped", "legged_gym"], default="shipped",
+                    help="with --mirrored: the shipped (Menagerie) inertials or legged_gym's A1 URDF's")
     args = ap.parse_args()
     if args.mirrored:
         for freq in (2.0, 2.5, 3.0):
             for stride in (0.0, 0.06, 0.1, 0.14):
                 for height in (0.04, 0.07):
-                    print(json.dumps(mirrored_trot(freq, stride, height, args.kp, args.kd)), flush=True)
+                    print(json.dumps(mirrored_trot(freq, stride, height, args.kp, args.kd, inertia=args.inertia)), flush=True)
         return
     for v in args.variant or ["stock", "sym_q0", "no_link_com_x", "both"]:
         print(json.dumps(trot(v, args.freq, args.amp, args.lift, args.offsets)), flush=True)
