@@ -288,9 +288,10 @@ def adapt_test(
     """Step a motor parameter mid-episode and compare how the policies recover.
 
     Flat ground, a 0.5 m/s forward command, nominal parameters until --step-at, then the motor gain 1.0 -> 0.8
-    (or Kp 20 -> 12.5, or any --scenario PARAM=FROM:TO) without a reset. Prints per contender the forward velocity and tracking reward in the
-    5 s before the step, the first 2 s after it and the last 5 s; writes adapt_test.json, the velocity over
-    time and, for plastic policies, modulators, ||dW|| and a spike raster of the plastic layer."""
+    (or Kp 20 -> 12.5, or any --scenario PARAM=FROM:TO) without a reset. Prints per contender the forward
+    velocity and tracking reward in the 5 s before the step, the first 2 s after it and the last 5 s; writes
+    adapt_test.json (with standard errors over robots), the velocity over time and, for plastic policies,
+    modulators, ||dW|| and a spike raster of the plastic layer."""
 
     @_guard
     def body() -> None:

@@ -119,7 +119,8 @@ def _standard_error(x: np.ndarray) -> float:
 def paired_effect(a: Trace, b: Trace, seconds: float) -> dict[str, float]:
     """Mean and standard error over robots of ``a``'s forward velocity minus ``b``'s, per summary window, for two
     traces of the same robots (same seed and scenario): e.g. a plastic policy against itself with dW held at 0.
-    Pairing removes the robots' own scatter, so this resolves far smaller differences than two means do."""
+    Pairing removes the robots' own scatter for as long as the two runs stay alike; once the gaits differ the
+    robots decorrelate from their twins and the error grows towards that of two unpaired means."""
     if a.vx_robots is None or b.vx_robots is None or a.vx_robots.shape != b.vx_robots.shape:
         raise ValueError("paired_effect needs two traces of the same robots")
     out = {}
