@@ -182,7 +182,7 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
         steps = int(round(seconds / env.dt))
         k_step = int(round(step_at / env.dt))
         raster_from, raster_to = k_step - int(raster_s / env.dt), k_step + int(raster_s / env.dt)
-        vx, track, mods, dws, raster, per_robot = [], [], [], [], [], []
+        track, mods, dws, raster, per_robot = [], [], [], [], []
         dev = policy.device
         hist = policy.reads_history
         for k in range(steps):
@@ -202,17 +202,17 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
                     raster.append(seen[layer[1]][0].cpu().numpy())
             obs, priv, *_ = env.step(action.to("cpu"))
             v = trunk_velocity(env.sim)
-            vx.append(float(v[:, 0].mean()))
             per_robot.append(np.asarray(v[:, 0], dtype=np.float64))
             err = (v[:, 0] - command[0]) ** 2 + (v[:, 1] - command[1]) ** 2
             track.append(float(np.exp(-err / TRACKING_SIGMA).mean()))
         falls = int(env.terminated_once.sum())
     finally:
         env.close()
-    return Trace(name, scenario, env.dt, step_at, np.array(vx), np.array(track), falls,
+    vx_robots = np.array(per_robot)  # [S, R]
+    return Trace(name, scenario, env.dt, step_at, vx_robots.mean(1), np.array(track), falls,
                  np.array(mods) if mods else None, np.array(dws) if dws else None,
                  np.array(raster) if raster else None, layer[1] if layer else "", layer[3] if layer else [],
-                 np.array(per_robot))
+                 vx_robots)
 
 
 def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:
