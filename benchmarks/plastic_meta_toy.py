@@ -80,6 +80,7 @@ def run_episode(policy, c: torch.Tensor, g: torch.Tensor, window: int,
     pg: list[tuple[torch.Tensor, ...]] = []
     for t0 in range(0, T, window):
         state = {k: v.detach() for k, v in state.items()}
+        y_prev, a_prev = y_prev.detach(), a_prev.detach()
         loss = torch.zeros(())
         for t in range(t0, min(T, t0 + window)):
             obs = torch.stack([c[t], ones, y_prev, a_prev] if feedback else [c[t], ones], -1)

@@ -84,16 +84,19 @@ class A2CPhaseRun(PhaseRun):
 
     def param_groups(self) -> list[dict[str, Any]]:
         """Three groups: the network's weights (``actor_lr``, default ``lr``: pre-trained in the phases before);
-        what plasticity adds -- the modules that feed the modulators (mu), the rules' learnable parameters --
-        with the log std (``lr``); the critic (``lr``)."""
+        what the phase adds -- the modules that feed the modulators (mu), the rules' learnable parameters, and
+        any network tensor not taken from ``--start-from`` (e.g. a new projection) -- with the log std
+        (``lr``); the critic (``lr``)."""
         actor, critic = self.policy.parameter_groups()
         ir = self.policy.net.ir
         feeders = {src for m in ir.nodes("modulator") for src in ir.graph.predecessors(m.name)}
         rule_params = {f"net.params.{e.name}__{k}" for e in ir.projections() if e.plastic for k in e.rule_params}
         names = {id(p): n for n, p in self.policy.named_parameters()}
+        taken = {f"net.{k}" for k in getattr(self, "transferred", [])}
 
         def plastic(n: str) -> bool:
-            return n == "log_std" or n in rule_params or any(n.startswith(f"net.mods.{f}.") for f in feeders)
+            return (n == "log_std" or n in rule_params or any(n.startswith(f"net.mods.{f}.") for f in feeders)
+                    or bool(taken) and n not in taken)
 
         lr = self.cfg.lr
         return [{"params": [p for p in actor if not plastic(names[id(p)])], "lr": self.cfg.actor_lr or lr, "name": "actor"},

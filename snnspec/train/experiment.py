@@ -152,7 +152,7 @@ class A2CPhase(PhaseBase):
         1e-2, description="coefficient of the mean square of the plastic state (eligibility traces, dW)")
     actor_lr: Optional[PosFloat] = Field(
         None, description="learning rate of the actor weights taken from the previous phase (default: lr); "
-        "the new ones (mu, the rule's parameters) and the critic learn at lr")
+        "the new ones (mu, the rule's parameters, any tensor the start policy lacks) and the critic learn at lr")
     normalize_advantages: bool = True
     checkpoint_steps: Union[Literal["auto"], Annotated[int, Field(ge=0)]] = Field(
         "auto", description="control steps per recomputed segment of the update's graph (0: keep it whole; "

@@ -160,3 +160,31 @@ def test_the_update_in_robot_chunks_has_the_whole_windows_gradient() -> None:
     assert grads[0].keys() == grads[1].keys() and "net.mods.mu.net.0.weight" in grads[0]
     for n in grads[0]:
         assert torch.allclose(grads[0][n], grads[1][n], rtol=1e-10, atol=1e-13), n
+
+
+def test_what_the_start_policy_did_not_provide_learns_at_lr() -> None:
+    """The A2C phase's groups: tensors taken from ``--start-from`` at ``actor_lr``; mu, the rule's parameters and
+    any network tensor the start policy lacked (here: a projection it is pretended not to have) at ``lr``."""
+    from types import SimpleNamespace
+
+    from snnspec import policy as policy_io
+    from snnspec.train.a2c_phase import A2CPhaseRun
+
+    root = Path(__file__).resolve().parents[2]
+    run = A2CPhaseRun.__new__(A2CPhaseRun)
+    run.policy = ActorCritic(snnspec.load(root / "specs" / "sma.yaml"), 12, 0.3)
+    run.cfg = SimpleNamespace(lr=3e-4, actor_lr=3e-5)
+    names = {id(p): n for n, p in run.policy.named_parameters()}
+
+    def groups() -> dict[str, set[str]]:
+        return {g["name"]: {names[id(p)] for p in g["params"]} for g in run.param_groups()}
+
+    fresh = groups()
+    run.transferred = policy_io.transfer(run.policy, root / "policies" / "sma_nonplastic_cpu")
+    assert groups() == fresh  # the start policy provides exactly the non-plastic network
+    assert {"net.params.plastic__lr", "net.mods.mu.net.0.weight", "log_std"} <= fresh["plastic"]
+    assert "net.params.obs_h1__W" in fresh["actor"]
+    run.transferred = [k for k in run.transferred if k != "params.obs_h1__W"]
+    g = groups()
+    assert "net.params.obs_h1__W" in g["plastic"] and "net.params.obs_h1__W" not in g["actor"]
+    assert {g2["name"]: g2["lr"] for g2 in run.param_groups()} == {"actor": 3e-5, "plastic": 3e-4, "critic": 3e-4}
