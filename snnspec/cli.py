@@ -284,6 +284,7 @@ def adapt_test(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="where adapt_test.json and the PNG figures go (default: RUN/adapt_test, else adapt_test/)")] = None,
     threads: Annotated[int, typer.Option("--threads", min=1, metavar="N", help="torch threads")] = 2,
     frozen: Annotated[bool, typer.Option("--frozen", help="also run every plastic contender with its plasticity off (dW held at 0 after every control step): the ablation that says whether the plasticity does the adapting; prints the paired difference per window with its standard error over robots")] = False,
+    blind: Annotated[bool, typer.Option("--blind", help="also run every contender that reads the privileged vector e with e held at its pre-step value (the robots still change): what knowing the change is worth, as a paired difference like --frozen's")] = False,
 ) -> None:
     """Step a motor parameter mid-episode and compare how the policies recover.
 
@@ -326,30 +327,38 @@ def adapt_test(
                 pol = policy_io.load(folder)
             except policy_io.PolicyError as exc:
                 _fail(f"error: {exc}")
-            loaded.append((label, folder, pol, False))
+            loaded.append((label, folder, pol, ""))
             if frozen and at.plastic_layer(pol) is not None:
-                loaded.append((f"{label}, dW=0", folder, pol, True))
+                loaded.append((f"{label}, dW=0", folder, pol, "frozen"))
+            if blind and "privileged" in pol.net.ir.inputs_read(["action"]):
+                loaded.append((f"{label}, blind", folder, pol, "blind"))
         target = out or ((run_dir / "adapt_test") if run_dir is not None else Path("adapt_test"))
         traces, report = [], {"robots": robots, "seconds": seconds, "step_at": step_at, "seed": seed, "results": []}
         for sc in scenario or list(at.SCENARIOS):
             typer.echo(f"\n{at.parse_scenario(sc)[3]} at t = {step_at:g} s ({robots} robots, {seconds:g}-s episodes, command 0.5 m/s)")
             typer.echo(f"{'contender':<22} {'vx before':>9} {'first 2s':>9} {'last 5s':>9}   {'track before':>12} {'first 2s':>9} {'last 5s':>9}  falls")
             effects = []
-            for label, folder, pol, held in loaded:
-                tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed, frozen=held)
+            plain: dict[Path, at.Trace] = {}
+            for label, folder, pol, variant in loaded:
+                tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed,
+                            frozen=variant == "frozen", blind=variant == "blind")
                 s = tr.summary(seconds)
-                entry = {"contender": label, "policy": str(folder), "scenario": sc, "frozen": held, **s}
-                if held and robots > 1:  # the same robots as its plastic twin, run just before: a paired difference
-                    twin = traces[-1]
-                    entry["plasticity_effect"] = e = at.paired_effect(twin, tr, seconds)
-                    effects.append(f"{twin.name + ' minus dW=0':<30} " + "  ".join(
+                entry = {"contender": label, "policy": str(folder), "scenario": sc, "frozen": variant == "frozen",
+                         "blind": variant == "blind", **s}
+                if not variant:
+                    plain[folder] = tr
+                elif robots > 1:  # the same robots as the plain twin: a paired difference
+                    twin = plain[folder]
+                    key, what = ("plasticity_effect", "dW=0") if variant == "frozen" else ("information_effect", "blind")
+                    entry[key] = e = at.paired_effect(twin, tr, seconds)
+                    effects.append(f"{twin.name + ' minus ' + what:<30} " + "  ".join(
                         f"{w} {e[k]:+.3f} ± {e[k + '_se']:.3f}" for w, k in (("before", "before"), ("first 2s", "after_2s"), ("last 5s", "last_5s"))))
                 traces.append(tr)
                 report["results"].append(entry)
                 typer.echo(f"{label:<22} {s['vx_before']:>9.3f} {s['vx_after_2s']:>9.3f} {s['vx_last_5s']:>9.3f}   "
                            f"{s['tracking_before']:>12.3f} {s['tracking_after_2s']:>9.3f} {s['tracking_last_5s']:>9.3f}  {s['falls']:>5}")
             if effects:
-                typer.echo("plasticity's effect on vx (m/s, mean ± standard error over the same robots):")
+                typer.echo("effect on vx of the plasticity (minus dW=0) or of knowing e (minus blind) (m/s, mean ± standard error over the same robots):")
                 for line in effects:
                     typer.echo(f"  {line}")
         written = at.figures(traces, target, seconds)

@@ -154,9 +154,12 @@ def plastic_layer(policy: Any) -> tuple[str, str, str, list[tuple[str, int, int]
 @torch.no_grad()
 def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: float = 20.0, step_at: float = 10.0,
         seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0,
-        frozen: bool = False) -> Trace:
+        frozen: bool = False, blind: bool = False) -> Trace:
     """One contender in one scenario. ``frozen`` holds the plastic deviation dW at 0 after every control step
-    (the rule's traces still run): the same policy with its plasticity switched off, for an ablation."""
+    (the rule's traces still run): the same policy with its plasticity switched off, for an ablation.
+    ``blind`` feeds the policy the privileged vector e of before the step for the rest of the episode (the
+    robots' parameters do step): the same policy not told of the change, so that its run against the plain one
+    says what knowing e is worth (for SMA: the modulators do not move at the step)."""
     from snnspec.sim.config import EnvConfig
     from snnspec.sim.env import QuadrupedEnv
     from snnspec.train.walk_test import eval_config, trunk_velocity
@@ -187,8 +190,11 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
         hist = policy.reads_history
         for k in range(steps):
             if k == k_step:
+                told = priv
                 env.set_parameters(ids, changed)
                 priv = env.privileged
+            if blind and k >= k_step:
+                priv = told
             h = env.history.to(dev) if hist else None
             probes = (layer[1],) if layer else ()
             action, state, seen = policy.probe(obs.to(dev), priv.to(dev), state, probes, h)

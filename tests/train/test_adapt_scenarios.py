@@ -52,6 +52,25 @@ def test_a_custom_step_changes_the_robot_only_after_it() -> None:
     assert s["vx_before_se"] == round(float(soft.vx_robots[:250].mean(0).std(ddof=1) / 2), 4)
 
 
+SMA = ROOT / "policies" / "sma_cpu"
+
+
+@pytest.mark.skipif(not (SMA / "weights.pt").is_file(), reason="the committed SMA policy is not here")
+def test_a_blind_run_keeps_the_pre_step_e_from_the_policy_only() -> None:
+    """``blind``: the robots' Kp steps, but mu keeps seeing the old e, so SMA's modulators do not move."""
+    from snnspec import policy as policy_io
+
+    pol = policy_io.load(SMA)
+    kw = dict(robots=2, seconds=6.0, step_at=5.0, seed=5)
+    told = at.run(pol, "x", "kp=20:12.5", **kw)
+    blind = at.run(pol, "x", "kp=20:12.5", blind=True, **kw)
+    k = int(round(5.0 / told.dt))
+    assert np.array_equal(told.vx[:k], blind.vx[:k]) and np.array_equal(told.modulators[:k], blind.modulators[:k])
+    assert np.allclose(blind.modulators[k:], blind.modulators[k - 1]) and not np.allclose(told.modulators[k:], told.modulators[k - 1])
+    # the modulators reach the plastic weights (with this rule too weakly to change the gait within 1 s)
+    assert np.array_equal(told.dw_norm[:k], blind.dw_norm[:k]) and not np.array_equal(told.dw_norm[k + 5:], blind.dw_norm[k + 5:])
+
+
 def test_the_cli_rejects_a_bad_scenario_before_loading_anything() -> None:
     r = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", f"x={POLICY}",
                         "--scenario", "kp=20"], capture_output=True, text=True, timeout=120, cwd=ROOT)

@@ -104,18 +104,21 @@ def test_adapt_test_compares_policies_across_a_mid_episode_step(run: Path, tmp_p
     out = tmp_path / "adapt"
     r = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", f"non-adaptive={run / 'pretrain' / 'policy'}",
                         "--policy", f"SMA={run / 'sma' / 'policy'}", "--scenario", "kp", "--robots", "2",
-                        "--seconds", "10", "--step-at", "5", "--threads", "1", "--frozen", "--out", str(out)],
+                        "--seconds", "10", "--step-at", "5", "--threads", "1", "--frozen", "--blind", "--out", str(out)],
                        capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "Kp 20 -> 12.5 at t = 5 s" in r.stdout and "non-adaptive" in r.stdout
     report = json.loads((out / "adapt_test.json").read_text())
     res = {x["contender"]: x for x in report["results"]}
-    # --frozen adds the plastic contender with its plasticity off, and only that one
-    assert set(res) == {"non-adaptive", "SMA", "SMA, dW=0"} and "dW_norm_last_5s" in res["SMA"] and "dW_norm_last_5s" not in res["non-adaptive"]
+    # --frozen adds the plastic contender with its plasticity off, --blind the one that reads e with e held (only those)
+    assert set(res) == {"non-adaptive", "SMA", "SMA, dW=0", "SMA, blind"} and "dW_norm_last_5s" in res["SMA"] and "dW_norm_last_5s" not in res["non-adaptive"]
     assert res["SMA"]["dW_norm_last_5s"] > 0 and res["SMA, dW=0"]["dW_norm_last_5s"] == 0 and res["SMA, dW=0"]["frozen"]
     # the ablation comes with the paired difference to its plastic twin, printed and in the JSON
     assert set(res["SMA, dW=0"]["plasticity_effect"]) >= {"before", "before_se", "last_5s", "last_5s_se"}
     assert "plasticity_effect" not in res["SMA"] and "SMA minus dW=0" in r.stdout and "vx_last_5s_se" in res["SMA"]
+    assert res["SMA, blind"]["blind"] and not res["SMA, blind"]["frozen"] and "SMA minus blind" in r.stdout
+    assert set(res["SMA, blind"]["information_effect"]) >= {"before", "before_se", "last_5s", "last_5s_se"}
+    assert res["SMA, blind"]["information_effect"]["before"] == 0.0  # the same robots, told the same until the step
     assert (out / "velocity_kp.png").stat().st_size > 1000 and (out / "plastic_sma_kp.png").stat().st_size > 1000
     bad = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", "x=/nonexistent"],
                          capture_output=True, text=True, timeout=60, cwd=ROOT)
