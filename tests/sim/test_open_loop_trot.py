@@ -2,27 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
 
-
-def _olt():
-    spec = importlib.util.spec_from_file_location("open_loop_trot", ROOT / "benchmarks" / "open_loop_trot.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_legged_gym_inertials_reproduce_its_urdf() -> None:
+def test_legged_gym_inertials_reproduce_its_urdf(benchmark_script) -> None:
     import mujoco
 
     from snnspec.sim.robot import load_model
 
-    olt = _olt()
+    olt = benchmark_script("open_loop_trot")
     m = load_model()
     mass = m.body_mass.sum()
     olt.use_legged_gym_inertials(m)
@@ -37,7 +25,7 @@ def test_legged_gym_inertials_reproduce_its_urdf() -> None:
     assert m.body_mass.sum() == mass  # the masses are the same in both models
 
 
-def test_the_mirrored_trot_scores_both_directions() -> None:
-    r = _olt().mirrored_trot(2.5, 0.1, 0.05, seconds=3.5, inertia="legged_gym")
+def test_the_mirrored_trot_scores_both_directions(benchmark_script) -> None:
+    r = benchmark_script("open_loop_trot").mirrored_trot(2.5, 0.1, 0.05, seconds=3.5, inertia="legged_gym")
     assert r["inertia"] == "legged_gym" and r["forward"] is not None and r["backward"] is not None
     assert abs(r["forward"]) < 1.5 and abs(r["backward"]) < 1.5

@@ -3,7 +3,6 @@ fixed network has (examples/meta_gain.yaml: the hidden gain reaches the network 
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -15,15 +14,8 @@ ROOT = Path(__file__).resolve().parents[2]
 FLOOR = math.sqrt(1 - 1 / (1 + 1 / 12))
 
 
-def _toy():
-    spec = importlib.util.spec_from_file_location("plastic_meta_toy", ROOT / "benchmarks" / "plastic_meta_toy.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_meta_learned_plasticity_beats_every_fixed_network() -> None:
-    toy = _toy()
+def test_meta_learned_plasticity_beats_every_fixed_network(benchmark_script) -> None:
+    toy = benchmark_script("plastic_meta_toy")
     torch.manual_seed(0)
     policy = toy.build(str(ROOT / "examples" / "meta_gain.yaml"), seed=0)
     assert toy.rule_rates(policy), "the spec's rule has learnable trace rates"
