@@ -350,15 +350,17 @@ def adapt_test(
                 elif robots > 1:  # the same robots as the plain twin: a paired difference
                     twin = plain[folder]
                     key, what = ("plasticity_effect", "dW=0") if variant == "frozen" else ("information_effect", "blind")
-                    entry[key] = e = at.paired_effect(twin, tr, seconds)
-                    effects.append(f"{twin.name + ' minus ' + what:<30} " + "  ".join(
-                        f"{w} {e[k]:+.3f} ± {e[k + '_se']:.3f}" for w, k in (("before", "before"), ("first 2s", "after_2s"), ("last 5s", "last_5s"))))
+                    for field in ("vx", "tracking"):
+                        e = at.paired_effect(twin, tr, seconds, field)
+                        entry[key if field == "vx" else f"{key}_tracking"] = e
+                        effects.append(f"{twin.name + ' minus ' + what:<30} {field:<8} " + "  ".join(
+                            f"{w} {e[k]:+.3f} ± {e[k + '_se']:.3f}" for w, k in (("before", "before"), ("first 2s", "after_2s"), ("last 5s", "last_5s"))))
                 traces.append(tr)
                 report["results"].append(entry)
                 typer.echo(f"{label:<22} {s['vx_before']:>9.3f} {s['vx_after_2s']:>9.3f} {s['vx_last_5s']:>9.3f}   "
                            f"{s['tracking_before']:>12.3f} {s['tracking_after_2s']:>9.3f} {s['tracking_last_5s']:>9.3f}  {s['falls']:>5}")
             if effects:
-                typer.echo("effect on vx of the plasticity (minus dW=0) or of knowing e (minus blind) (m/s, mean ± standard error over the same robots):")
+                typer.echo("effect of the plasticity (minus dW=0) or of knowing e (minus blind) on vx (m/s) and on the tracking reward, mean ± standard error over the same robots:")
                 for line in effects:
                     typer.echo(f"  {line}")
         written = at.figures(traces, target, seconds)

@@ -79,6 +79,7 @@ class Trace:
     layer: str = ""
     split: list[tuple[str, int, int]] = field(default_factory=list)  # (modulator name, start, end) of the routes
     vx_robots: np.ndarray | None = None  # [S, R] every robot's forward velocity
+    tracking_robots: np.ndarray | None = None  # [S, R] every robot's tracking reward
 
     def window(self, a: float, b: float) -> slice:
         return slice(int(round(a / self.dt)), int(round(b / self.dt)))
@@ -96,6 +97,8 @@ class Trace:
             if self.vx_robots is not None and self.vx_robots.shape[1] > 1:  # over robots: each robot's window mean
                 out[f"vx_{k}_se"] = round(_standard_error(self.vx_robots[s].mean(0)), 4)
             out[f"tracking_{k}"] = round(float(self.tracking[s].mean()), 4)
+            if self.tracking_robots is not None and self.tracking_robots.shape[1] > 1:
+                out[f"tracking_{k}_se"] = round(_standard_error(self.tracking_robots[s].mean(0)), 4)
         out["recovered"] = round(out["vx_last_5s"] - out["vx_after_2s"], 4)
         out["retained"] = round(out["vx_last_5s"] / out["vx_before"], 4) if out["vx_before"] else None
         if self.dw_norm is not None:  # why a plastic policy does or does not adapt
@@ -116,16 +119,18 @@ def _standard_error(x: np.ndarray) -> float:
     return float(x.std(ddof=1) / np.sqrt(len(x)))
 
 
-def paired_effect(a: Trace, b: Trace, seconds: float) -> dict[str, float]:
-    """Mean and standard error over robots of ``a``'s forward velocity minus ``b``'s, per summary window, for two
-    traces of the same robots (same seed and scenario): e.g. a plastic policy against itself with dW held at 0.
-    Pairing removes the robots' own scatter for as long as the two runs stay alike; once the gaits differ the
-    robots decorrelate from their twins and the error grows towards that of two unpaired means."""
-    if a.vx_robots is None or b.vx_robots is None or a.vx_robots.shape != b.vx_robots.shape:
+def paired_effect(a: Trace, b: Trace, seconds: float, field: str = "vx") -> dict[str, float]:
+    """Mean and standard error over robots of ``a``'s forward velocity (``field`` "vx") or tracking reward
+    ("tracking", what training maximises) minus ``b``'s, per summary window, for two traces of the same robots
+    (same seed and scenario): e.g. a plastic policy against itself with dW held at 0. Pairing removes the
+    robots' own scatter for as long as the two runs stay alike; once the gaits differ the robots decorrelate
+    from their twins and the error grows towards that of two unpaired means."""
+    xa, xb = getattr(a, f"{field}_robots"), getattr(b, f"{field}_robots")
+    if xa is None or xb is None or xa.shape != xb.shape:
         raise ValueError("paired_effect needs two traces of the same robots")
     out = {}
     for k, s in a.windows(seconds).items():
-        d = a.vx_robots[s].mean(0) - b.vx_robots[s].mean(0)
+        d = xa[s].mean(0) - xb[s].mean(0)
         out[k] = round(float(d.mean()), 4)
         out[f"{k}_se"] = round(_standard_error(d), 4) if len(d) > 1 else float("nan")
     return out
@@ -185,7 +190,7 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
         steps = int(round(seconds / env.dt))
         k_step = int(round(step_at / env.dt))
         raster_from, raster_to = k_step - int(raster_s / env.dt), k_step + int(raster_s / env.dt)
-        track, mods, dws, raster, per_robot = [], [], [], [], []
+        mods, dws, raster, per_robot, track_robot = [], [], [], [], []
         dev = policy.device
         hist = policy.reads_history
         for k in range(steps):
@@ -210,15 +215,15 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
             v = trunk_velocity(env.sim)
             per_robot.append(np.asarray(v[:, 0], dtype=np.float64))
             err = (v[:, 0] - command[0]) ** 2 + (v[:, 1] - command[1]) ** 2
-            track.append(float(np.exp(-err / TRACKING_SIGMA).mean()))
+            track_robot.append(np.exp(-np.asarray(err, dtype=np.float64) / TRACKING_SIGMA))
         falls = int(env.terminated_once.sum())
     finally:
         env.close()
-    vx_robots = np.array(per_robot)  # [S, R]
-    return Trace(name, scenario, env.dt, step_at, vx_robots.mean(1), np.array(track), falls,
+    vx_robots, tracking_robots = np.array(per_robot), np.array(track_robot)  # [S, R]
+    return Trace(name, scenario, env.dt, step_at, vx_robots.mean(1), tracking_robots.mean(1), falls,
                  np.array(mods) if mods else None, np.array(dws) if dws else None,
                  np.array(raster) if raster else None, layer[1] if layer else "", layer[3] if layer else [],
-                 vx_robots)
+                 vx_robots, tracking_robots)
 
 
 def figures(traces: list[Trace], out: Path, seconds: float) -> list[Path]:

@@ -48,8 +48,14 @@ def test_a_custom_step_changes_the_robot_only_after_it() -> None:
     assert e["before"] == 0.0 and e["before_se"] == 0.0 and e["after_2s"] != 0.0 and e["after_2s_se"] > 0
     assert e["last_5s"] == round(float((soft.vx_robots[-250:].mean(0) - same.vx_robots[-250:].mean(0)).mean()), 4)
     assert soft.vx_robots.shape == (350, 4) and np.allclose(soft.vx_robots.mean(1), soft.vx)
+    # the same for the tracking reward, the quantity training maximises
+    t = at.paired_effect(soft, same, 7.0, "tracking")
+    assert t["before"] == 0.0 and t["after_2s"] != 0.0 and t["after_2s_se"] > 0
+    assert soft.tracking_robots.shape == (350, 4) and np.allclose(soft.tracking_robots.mean(1), soft.tracking)
+    assert ((soft.tracking_robots > 0) & (soft.tracking_robots <= 1)).all()
     s = soft.summary(7.0)
     assert s["vx_before_se"] == round(float(soft.vx_robots[:250].mean(0).std(ddof=1) / 2), 4)
+    assert s["tracking_before_se"] == round(float(soft.tracking_robots[:250].mean(0).std(ddof=1) / 2), 4)
 
 
 SMA = ROOT / "policies" / "sma_cpu"

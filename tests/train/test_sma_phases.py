@@ -118,6 +118,7 @@ def test_adapt_test_compares_policies_across_a_mid_episode_step(run: Path, tmp_p
     assert "plasticity_effect" not in res["SMA"] and "SMA minus dW=0" in r.stdout and "vx_last_5s_se" in res["SMA"]
     assert res["SMA, blind"]["blind"] and not res["SMA, blind"]["frozen"] and "SMA minus blind" in r.stdout
     assert set(res["SMA, blind"]["information_effect"]) >= {"before", "before_se", "last_5s", "last_5s_se"}
+    assert set(res["SMA, dW=0"]["plasticity_effect_tracking"]) >= {"before", "before_se", "last_5s", "last_5s_se"}
     assert res["SMA, blind"]["information_effect"]["before"] == 0.0  # the same robots, told the same until the step
     assert (out / "velocity_kp.png").stat().st_size > 1000 and (out / "plastic_sma_kp.png").stat().st_size > 1000
     bad = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", "x=/nonexistent"],
