@@ -173,14 +173,24 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
+    if not Path(args.spec).is_file():
+        ap.error(f"--spec {args.spec}: no such file")
+    if args.step_at and not 10 < args.step_at < args.steps - 10:
+        ap.error(f"--step-at {args.step_at} must leave 10 control steps on either side (--steps {args.steps})")
+    if min(args.robots, args.episodes, args.steps, args.window) < 1:
+        ap.error("--robots, --episodes, --steps and --window must be positive")
     torch.set_num_threads(args.threads)
+    from snnspec.errors import SpecError
 
     results: dict[str, dict[str, float]] = {}
     curves: dict[str, list[float]] = {}
     t_start = time.perf_counter()
     for name, plastic in (("plastic", True), ("no plasticity", False)):
         torch.manual_seed(args.seed)
-        policy = build(args.spec, args.seed, args.init_std)
+        try:
+            policy = build(args.spec, args.seed, args.init_std)
+        except SpecError as exc:
+            sys.exit(f"{exc}")
         if not plastic:
             with torch.no_grad():
                 for p in rule_rates(policy):
