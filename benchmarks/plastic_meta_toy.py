@@ -147,7 +147,7 @@ class NoPlasticity:
 
 def parts(err: torch.Tensor, step_at: int) -> dict[str, float]:
     """Relative RMS tracking error over episode parts: the first 10 steps, the rest before the step, the first 10
-    after it and the rest (c's RMS is ~0.66)."""
+    after it and the rest, each relative to c's RMS (C_RMS)."""
     T = err.shape[0]
     bounds = {"first 10": (0, 10)}
     end = step_at if step_at > 0 else T

@@ -92,7 +92,7 @@ class A2CPhaseRun(PhaseRun):
         feeders = {src for m in ir.nodes("modulator") for src in ir.graph.predecessors(m.name)}
         rule_params = {f"net.params.{e.name}__{k}" for e in ir.projections() if e.plastic for k in e.rule_params}
         names = {id(p): n for n, p in self.policy.named_parameters()}
-        taken = {f"net.{k}" for k in getattr(self, "transferred", [])}
+        taken = {f"net.{k}" for k in self.transferred}
 
         def plastic(n: str) -> bool:
             return (n == "log_std" or n in rule_params or any(n.startswith(f"net.mods.{f}.") for f in feeders)

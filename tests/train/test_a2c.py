@@ -174,6 +174,7 @@ def test_what_the_start_policy_did_not_provide_learns_at_lr() -> None:
     run = A2CPhaseRun.__new__(A2CPhaseRun)
     run.policy = ActorCritic(snnspec.load(root / "specs" / "sma.yaml"), 12, 0.3)
     run.cfg = SimpleNamespace(lr=3e-4, actor_lr=3e-5)
+    run.transferred = []  # a phase without --start-from
     names = {id(p): n for n, p in run.policy.named_parameters()}
 
     def groups() -> dict[str, set[str]]:
