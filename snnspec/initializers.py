@@ -42,8 +42,14 @@ def draw(init: Mapping[str, Any], shape: tuple[int, ...], rng: np.random.Generat
     return out * scale
 
 
-def connectivity_mask(shape: tuple[int, ...], p: float, seed: int) -> np.ndarray:
-    """Bernoulli(p) mask of a sparse projection (bool), from its own seeded generator."""
+def connectivity_mask(shape: tuple[int, ...], p: float, seed: int, rows: list[int] | None = None) -> np.ndarray:
+    """The fixed mask of a projection's synapses (bool, [pre, post]): Bernoulli(p) from its own seeded
+    generator (sparse connectivity), or, with ``rows``, exactly the presynaptic rows listed (the named fields
+    of an input: ``connectivity: {kind: fields, ...}``)."""
+    if rows is not None:
+        mask = np.zeros(shape, dtype=bool)
+        mask[np.asarray(rows, dtype=np.int64)] = True
+        return mask
     return np.random.default_rng(seed).random(shape) < p
 
 

@@ -218,9 +218,9 @@ def lower(ir: IR) -> Lowered:
     for e in low.projections:
         w = f"{e.name}__W"
         low.tensors.append(Tensor(w, "weight", e.name, "W", [e.pre, e.post], e.pre, e.learnable, init=e.weight.to_dict(),
-                                  mask=e.density < 1.0))
-        if e.density < 1.0:
-            low.masks[w] = {"p": e.density, "seed": e.mask_seed or 0}
+                                  mask=e.masked))
+        if e.masked:
+            low.masks[w] = e.mask_recipe()
         if e.bias:
             low.tensors.append(Tensor(f"{e.name}__b", "bias", e.name, "b", [e.post], e.pre, e.learnable,
                                       init={"dist": "kaiming_uniform", "scale": 1.0}))

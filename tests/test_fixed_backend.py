@@ -449,7 +449,8 @@ def test_sma_fixed_vs_unquantised_float_pooled_agreement() -> None:
 
 
 @pytest.mark.equivalence
-@pytest.mark.parametrize("spec", ["tests/specs/sparse_plastic.yaml", "specs/sma.yaml", "specs/sma_estimator.yaml"])
+@pytest.mark.parametrize("spec", ["tests/specs/sparse_plastic.yaml", "tests/specs/field_inputs.yaml", "specs/sma.yaml",
+                                  "specs/sma_estimator.yaml"])
 def test_both_backends_build_the_same_network_from_a_seed(spec: str) -> None:
     """One RNG (``snnspec.initializers``) for both backends: the same seed gives the same weights, sparse
     connectivity masks and module parameters (MLPs, constants, RMA's convolutions), and — without copying
@@ -475,8 +476,10 @@ def test_both_backends_build_the_same_network_from_a_seed(spec: str) -> None:
                 assert np.array_equal(conv.weight.detach().numpy(), W) and np.array_equal(conv.bias.detach().numpy(), b)
         else:  # constant
             assert np.array_equal(tm.mods[name].value.detach().numpy(), mod.value)
-    if spec.startswith("tests/"):
+    if spec.startswith("tests/specs/sparse"):
         assert 0 < fl.masks["plastic__W"].mean() < 1 and 0 < fl.masks["x_a__W"].mean() < 1
+    if spec.startswith("tests/specs/field"):
+        assert fl.masks["x_a__W"][:2].sum() == 0 and fl.masks["x_a__W"][2:].all()
     B, T = 3, 30
     r = np.random.default_rng(1)
     frames = lambda i: (i["history"],) if i.get("history", 1) > 1 else ()  # noqa: E731

@@ -375,7 +375,7 @@ class _StepPrinter:
         kw.append(f'W0=P["{e.name}__W"]')
         return {"kind": "plasticity", "name": e.name, "rule": e.rule.name, "variant": self.rule_variant[e.name],
                 "state": [f'st["{e.name}__{v}"]' for v in e.rule.state] + [f'st["{e.name}__dW"]'], "kw": kw,
-                "masked": e.density < 1.0}
+                "masked": e.masked}
 
     def output(self, node: str) -> str:
         kind = self.ir.node(node).kind

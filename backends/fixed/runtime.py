@@ -200,7 +200,7 @@ class Runtime(io_checks.ModelIO):
             value = draw(t["init"], shape, gen, t.get("fan_in", 1)) if "init" in t else np.full(shape, float(t["value"]))
             if t["name"] in meta["masks"]:
                 m = meta["masks"][t["name"]]
-                mask = connectivity_mask(shape, m["p"], m["seed"])
+                mask = connectivity_mask(shape, m["p"], m["seed"], m.get("rows"))
                 self.masks[t["name"]] = mask.astype(np.int64 if self.fixed else np.float64)
                 value = value * mask
             self.float_tensors[t["name"]] = value

@@ -145,7 +145,7 @@ class _TaskPrinter:
         kw += [f'{mangle(p)}=P["{e.name}__{p}"]' for p in e.rule.params if p not in rule_constants(e)]
         outs = [f"{e.name}__{v}" for v in e.rule.state] + [f"{e.name}__dW"]
         return {"kind": "plasticity", "name": e.name, "rule": e.rule.name, "variant": self.rule_variant[e.name],
-                "state": outs, "kw": kw, "masked": e.density < 1.0}
+                "state": outs, "kw": kw, "masked": e.masked}
 
 
 def lower(ir: IR, exact: bool = False, batched: bool = True) -> dict[str, Any]:

@@ -60,7 +60,7 @@ def _group_population(ir: IR, g: _GroupParts, name: str, in_group: list[str], ct
         inside = e.source in in_group
         if (inside and e.source not in g.pop_names) or (e.delay and not inside):
             return False  # a module in the group or a delayed input
-        if e.plastic and (e.density < 1.0 or rules[e.name].native_parts is None):
+        if e.plastic and (e.masked or rules[e.name].native_parts is None):
             return False
         b = f'P["{e.name}__b"]' if e.bias else None
         if inside and not e.plastic:  # between populations of the group: in the kernel

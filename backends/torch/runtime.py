@@ -421,7 +421,7 @@ class Runtime(nn.Module, io_checks.ModelIO):
             value = draw(t["init"], tuple(t["shape"]), gen, t.get("fan_in", 1)) if "init" in t else torch.full(tuple(t["shape"]), float(t["value"]), dtype=torch.float64)
             if t.get("mask"):
                 m = meta["masks"][t["name"]]
-                mask = torch.from_numpy(initializers.connectivity_mask(tuple(t["shape"]), m["p"], m["seed"])).to(value.dtype)
+                mask = torch.from_numpy(initializers.connectivity_mask(tuple(t["shape"]), m["p"], m["seed"], m.get("rows"))).to(value.dtype)
                 self.register_buffer(t["name"] + "__mask", mask)
                 value = value * mask
             if t["learnable"]:

@@ -20,7 +20,7 @@ from snnspec.ir.nodes import FeedEdge, InputNode, ModulatorNode, ModuleNode, Pop
 from snnspec.spec import scopes
 from snnspec.spec.check import Checked, InitDef, ParamDef, check_spec, constant, init_def
 from snnspec.spec.loader import Located, Spec, library_hint, load_spec
-from snnspec.spec.models import ConstantModule, ConvHistoryModule, Init, MlpModule, Network
+from snnspec.spec.models import ConstantModule, ConvHistoryModule, FieldConnectivity, Init, MlpModule, Network
 
 _ROUTE_SOURCE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*(-?\d*)\s*:\s*(-?\d*)\s*\])?\s*$")
 _ROUTE_TARGET = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\.\s*([A-Za-z_][A-Za-z0-9_]*)\s*$")
@@ -204,8 +204,13 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
             if pname in names:
                 raise ctx.error(path + (("name",) if proj.name else ()), f"projection name '{pname}' is already used by projections[{names[pname]}]; give it a 'name'")
             names[pname] = i
-            density, seed = 1.0, None
-            if not isinstance(proj.connectivity, str):
+            density, seed, rows = 1.0, None, None
+            if isinstance(proj.connectivity, FieldConnectivity):
+                rows = _field_rows(ctx, path + ("connectivity",), proj.connectivity, src)
+                density = len(rows) / src.out_size
+                if density == 1.0:
+                    rows = None  # every field connects: dense
+            elif not isinstance(proj.connectivity, str):
                 density, seed = proj.connectivity.p, proj.connectivity.seed
             weight = init_def(ctx.located(path), ("weight",), proj.weight, ctx.checked.constants)
             rule, rule_params = None, {}
@@ -219,7 +224,7 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
                     raise ctx.error(path + ("rule",), f"rule '{rname}' never assigns W, so it cannot make a projection plastic (it is a fragment for 'extends')")
                 rule_params = _override(ctx, path + ("rule", "params"), rule.params, proj.rule.params, f"rule '{rname}'")
             edge = ProjectionEdge(pname, proj.source, proj.target, src.out_size, dst.size, weight, proj.bias,
-                                  proj.learnable, proj.delay, density, seed, rule, rule_params, index=i)
+                                  proj.learnable, proj.delay, density, seed, rows, rule, rule_params, index=i)
             g.add_edge(proj.source, proj.target, key=pname, ir=edge)
     errors.raise_if_any()
 
@@ -241,6 +246,31 @@ def build_graph(checked: Checked) -> nx.MultiDiGraph:
         outputs[oname] = {"node": ref, "size": node.out_size}
     g.graph["outputs"] = outputs
     return g
+
+
+def _field_rows(ctx: _Ctx, path: Path, conn: FieldConnectivity, src: Any) -> list[int]:
+    """The presynaptic rows of a projection that reads only some named fields of its source input."""
+    if src.kind != "input" or not src.fields:
+        what = f"input '{src.name}' names no fields" if src.kind == "input" else f"'{src.name}' is a {src.kind}, not an input"
+        raise ctx.error(path + ("kind",), f"field connectivity needs an input with 'fields' as its source; {what}")
+    if (conn.include is None) == (conn.exclude is None):
+        raise ctx.error(path, "give exactly one of 'include' and 'exclude' (the fields that connect, or those that do not)")
+    spans, at = {}, 0
+    for fname, size, _ in src.fields:
+        spans[fname] = range(at, at + size)
+        at += size
+    key = "include" if conn.include is not None else "exclude"
+    listed = conn.include if conn.include is not None else conn.exclude
+    assert listed is not None
+    for i, fname in enumerate(listed):
+        if fname not in spans:
+            raise ctx.error(path + (key, i), f"input '{src.name}' has no field '{fname}'{suggest(fname, spans)}")
+        if fname in listed[:i]:
+            raise ctx.error(path + (key, i), f"field '{fname}' is listed twice")
+    kept = [f for f in spans if (f in listed) == (key == "include")]
+    if not kept:
+        raise ctx.error(path + (key,), f"no field of input '{src.name}' would connect")
+    return [r for f in kept for r in spans[f]]
 
 
 def _source(ctx: _Ctx, name: str, inp: Any) -> dict[str, Any] | None:

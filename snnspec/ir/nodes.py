@@ -126,8 +126,9 @@ class ProjectionEdge:
     bias: bool = False
     learnable: bool = True
     delay: int = 0
-    density: float = 1.0
+    density: float = 1.0  # the fraction of the pre x post synapses that exist
     mask_seed: int | None = None
+    rows: list[int] | None = None  # the presynaptic rows that connect (field connectivity); None: all, or Bernoulli
     rule: RuleDef | None = None
     rule_params: dict[str, ParamDef] = field(default_factory=dict)
     index: int = 0  # position in network.projections
@@ -137,12 +138,25 @@ class ProjectionEdge:
     def plastic(self) -> bool:
         return self.rule is not None
 
+    @property
+    def masked(self) -> bool:
+        """Whether a fixed mask zeroes some synapses (sparse, or only some fields of an input connect)."""
+        return self.density < 1.0
+
+    def mask_recipe(self) -> dict[str, Any]:
+        """What ``initializers.connectivity_mask`` draws the mask from (the backends' META ``masks``)."""
+        if self.rows is not None:
+            return {"p": 1.0, "seed": 0, "rows": list(self.rows)}
+        return {"p": self.density, "seed": self.mask_seed or 0}
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"kind": self.kind, "name": self.name, "pre": self.pre, "post": self.post,
                              "weight": self.weight.to_dict(), "bias": self.bias, "learnable": self.learnable,
                              "delay": self.delay, "density": self.density}
         if self.mask_seed is not None:
             d["mask_seed"] = self.mask_seed
+        if self.rows is not None:
+            d["rows"] = list(self.rows)
         if self.rule is not None:
             d["rule"] = self.rule.name
             d["rule_params"] = {k: p.to_dict() for k, p in self.rule_params.items()}

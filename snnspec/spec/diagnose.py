@@ -57,7 +57,8 @@ def _clean(loc: tuple[Any, ...], data: Any) -> tuple[Path, bool]:
         elif isinstance(cur, list) and isinstance(part, int) and 0 <= part < len(cur):
             out.append(part)
             cur = cur[part]
-        elif last and isinstance(part, str) and not part.startswith(("function-", "tagged-union")) and "[" not in part:
+        elif (last and isinstance(part, str) and isinstance(cur, dict)
+              and not part.startswith(("function-", "tagged-union")) and "[" not in part):
             out.append(part)  # a missing or unknown field: name it
             cur = None
         # else: a union branch or validator tag, not a place in the data

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PlainValidator, WithJsonSchema, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, PlainValidator, Tag, WithJsonSchema, model_validator
 
 MAX_SIZE = 2**31 - 1
 NAME_PATTERN = r"^_?[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*_?$"  # no "__": generated code uses it as a separator
@@ -293,7 +293,29 @@ class Sparse(Model):
     seed: int = 0
 
 
-Connectivity = Annotated[Union[Literal["dense"], Sparse], Field(union_mode="left_to_right")]
+class FieldConnectivity(Model):
+    """Only some named fields of the source input connect: ``include`` lists them, or ``exclude`` lists the
+    ones that do not (exactly one of the two). The other presynaptic rows of W are held at 0, e.g. a policy
+    that does not read ``base_lin_vel`` of the observation: ``{kind: fields, exclude: [base_lin_vel]}``."""
+
+    kind: Literal["fields"]
+    include: list[Name] | None = None
+    exclude: list[Name] | None = None
+
+
+def _connectivity_kind(value: Any) -> str | None:
+    if isinstance(value, str):
+        return "dense"
+    if isinstance(value, dict):
+        return value.get("kind", "sparse")  # ``{p: 0.1}`` is sparse
+    return getattr(value, "kind", None)
+
+
+Connectivity = Annotated[
+    Union[Annotated[Literal["dense"], Tag("dense")], Annotated[Sparse, Tag("sparse")],
+          Annotated[FieldConnectivity, Tag("fields")]],
+    Discriminator(_connectivity_kind),
+]
 
 
 class RuleBinding(Model):

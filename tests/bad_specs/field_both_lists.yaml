@@ -1,0 +1,16 @@
+snnspec: 1
+name: field_both_lists
+include: [lib/neurons]
+network:
+  inputs:
+    obs: {size: 5, fields: [{name: vel, size: 2}, {name: cmd, size: 3}]}
+    priv: {size: 2}
+  populations:
+    h1: {model: lif, size: 8}
+  readouts:
+    out: {model: li, size: 2}
+  projections:
+    - {from: obs, to: h1, connectivity: {kind: fields, include: [cmd], exclude: [vel]}}
+    - {from: h1, to: out}
+  outputs:
+    action: out
