@@ -62,3 +62,10 @@ def test_masked_rows_stay_zero_after_training() -> None:
     W = net.tensors()
     assert torch.count_nonzero(W["x_a__W"][0:2]) == 0 and torch.count_nonzero(W["x_y__W"][[0, 1, 5, 6]]) == 0
     assert torch.count_nonzero(W["x_y__W"][2:5]) > 0
+
+
+def test_the_graph_says_how_many_rows_connect() -> None:
+    from snnspec.ir.export import to_dot
+
+    dot = to_dot(build_ir(str(SPEC)))
+    assert "x_a\\n7×16\\n5 of 7 rows" in dot and "x_y\\n7×2\\n3 of 7 rows" in dot

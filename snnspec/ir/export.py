@@ -68,6 +68,10 @@ def to_dot(ir: IR) -> str:
         e = d["ir"]
         if e.kind == "projection":
             label = f"{e.name}\\n{e.pre}×{e.post}" + (f"\\n{e.rule.name}" if e.rule else "")
+            if e.rows is not None:
+                label += f"\\n{len(e.rows)} of {e.pre} rows"  # field connectivity
+            elif e.masked:
+                label += f"\\np = {e.density:g}"
             attrs = [f"label={_q(label)}"]
             if e.rule is not None:
                 attrs += ['color="#cc0000"', "penwidth=2.5", 'fontcolor="#cc0000"']
