@@ -276,7 +276,7 @@ class _TrainProgress:
 def adapt_test(
     run_dir: Annotated[Optional[Path], typer.Argument(help="a run directory of snnspec train: its pretrain, plastic, sma and estimator policies are compared", show_default=False, metavar="RUN")] = None,
     policy: Annotated[list[str], typer.Option("--policy", metavar="LABEL=DIR", help="another contender: a policy folder under a label (repeatable), e.g. 'non-adaptive SNN=policies/sma_nonplastic_cpu'")] = [],
-    scenario: Annotated[list[str], typer.Option("--scenario", metavar="NAME", help="motor_gain (1.0 -> 0.8), kp (20 -> 12.5), or PARAM=FROM:TO with PARAM one of motor_gain, kp, kd, friction (e.g. kp=20:15); repeatable (default: motor_gain and kp)")] = [],
+    scenario: Annotated[list[str], typer.Option("--scenario", metavar="NAME", help="motor_gain (1.0 -> 0.8), kp (20 -> 12.5), redraw (every robot's four parameters drawn from Table 1's ranges, and drawn again at the step: the training distribution), or PARAM=FROM:TO with PARAM one of motor_gain, kp, kd, friction (e.g. kp=20:15); repeatable (default: motor_gain and kp)")] = [],
     robots: Annotated[int, typer.Option("--robots", min=1, help="robots per contender and scenario")] = 64,
     seconds: Annotated[float, typer.Option("--seconds", min=6.0, help="episode length (s)")] = 20.0,
     step_at: Annotated[float, typer.Option("--step-at", min=5.0, help="when the parameter steps (s)")] = 10.0,

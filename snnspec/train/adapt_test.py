@@ -24,6 +24,9 @@ import torch
 SCENARIOS: dict[str, tuple[int, float, float, str]] = {
     "motor_gain": (0, 1.0, 0.8, "motor gain 1.0 -> 0.8"),
     "kp": (1, 20.0, 12.5, "Kp 20 -> 12.5"),
+    # the training distribution's step: every robot starts with its own draw of all four parameters from
+    # Table 1's ranges (RandomizationConfig) and gets a fresh draw at the step
+    "redraw": (-1, float("nan"), float("nan"), "all four parameters redrawn from Table 1's ranges"),
 }
 NOMINAL = (1.0, 20.0, 0.5, 1.0)  # motor gain, Kp, Kd, friction
 PARAMETERS = ("motor_gain", "kp", "kd", "friction")  # the order of QuadrupedEnv.set_parameters' columns
@@ -157,6 +160,20 @@ def plastic_layer(policy: Any) -> tuple[str, str, str, list[tuple[str, int, int]
 
 
 @torch.no_grad()
+def redrawn_parameters(robots: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``redraw`` scenario's parameters [robots, 4] before and after the step: independent uniform draws
+    from Table 1's ranges (``RandomizationConfig``'s), from a generator of ``seed`` (the same for every
+    contender, so that their runs pair robot by robot)."""
+    from snnspec.sim.config import RandomizationConfig
+
+    ranges = RandomizationConfig()
+    rng = np.random.default_rng([seed, 1])
+    low = np.array([getattr(ranges, p).low for p in PARAMETERS])
+    high = np.array([getattr(ranges, p).high for p in PARAMETERS])
+    return rng.uniform(low, high, (robots, 4)), rng.uniform(low, high, (robots, 4))
+
+
+@torch.no_grad()
 def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: float = 20.0, step_at: float = 10.0,
         seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0,
         frozen: bool = False, blind: bool = False) -> Trace:
@@ -178,10 +195,13 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
     env = QuadrupedEnv(robots, EnvConfig.from_dict(cfg), seed=seed, auto_reset=False)
     layer = plastic_layer(policy)
     ids = np.arange(robots)
-    nominal = np.tile(np.array(NOMINAL), (robots, 1))
-    nominal[:, index] = before
-    changed = nominal.copy()
-    changed[:, index] = after
+    if index < 0:
+        nominal, changed = redrawn_parameters(robots, seed)
+    else:
+        nominal = np.tile(np.array(NOMINAL), (robots, 1))
+        nominal[:, index] = before
+        changed = nominal.copy()
+        changed[:, index] = after
     try:
         obs, priv = env.reset()
         env.set_parameters(ids, nominal)

@@ -77,6 +77,27 @@ def test_a_blind_run_keeps_the_pre_step_e_from_the_policy_only() -> None:
     assert np.array_equal(told.dw_norm[:k], blind.dw_norm[:k]) and not np.array_equal(told.dw_norm[k + 5:], blind.dw_norm[k + 5:])
 
 
+def test_the_redraw_scenario_draws_table_1_parameters_the_same_for_every_contender() -> None:
+    before, after = at.redrawn_parameters(64, 12345)
+    again, _ = at.redrawn_parameters(64, 12345)
+    assert np.array_equal(before, again) and before.shape == (64, 4) and not np.allclose(before, after)
+    low, high = np.array([0.8, 12.5, 0.25, 0.1]), np.array([1.2, 37.5, 0.75, 2.75])
+    for p in (before, after):
+        assert (p >= low).all() and (p <= high).all() and (p.std(0) > 0.1 * (high - low)).all()
+    assert at.parse_scenario("redraw")[0] == -1
+
+
+@pytest.mark.skipif(not (SMA / "weights.pt").is_file(), reason="the committed SMA policy is not here")
+def test_a_redraw_run_changes_every_robot_at_the_step() -> None:
+    from snnspec import policy as policy_io
+
+    pol = policy_io.load(SMA)
+    tr = at.run(pol, "x", "redraw", robots=2, seconds=6.0, step_at=5.0, seed=5)
+    k = int(round(5.0 / tr.dt))
+    m = tr.modulators  # mu(e) averaged over the robots: constant while e is, moving at the step
+    assert np.allclose(m[1:k], m[0]) and not np.allclose(m[k + 1], m[k - 1])
+
+
 def test_the_cli_rejects_a_bad_scenario_before_loading_anything() -> None:
     r = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", f"x={POLICY}",
                         "--scenario", "kp=20"], capture_output=True, text=True, timeout=120, cwd=ROOT)
