@@ -159,7 +159,6 @@ def plastic_layer(policy: Any) -> tuple[str, str, str, list[tuple[str, int, int]
     return None
 
 
-@torch.no_grad()
 def redrawn_parameters(robots: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """The ``redraw`` scenario's parameters [robots, 4] before and after the step: independent uniform draws
     from Table 1's ranges (``RandomizationConfig``'s), from a generator of ``seed`` (the same for every
