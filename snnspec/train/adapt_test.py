@@ -3,7 +3,8 @@
 ``robots`` robots on flat ground walk a fixed (0.5, 0, 0) command for ``seconds`` without auto-reset, all with
 the nominal parameters (motor gain 1, Kp 20, Kd 0.5, friction 1), until at ``step_at`` seconds one parameter
 steps (``QuadrupedEnv.set_parameters``, no reset): the motor gain 1.0 -> 0.8, or Kp 20 -> 12.5 (the issue's two),
-or any ``PARAM=FROM:TO`` of motor_gain, kp, kd, friction (``kp=20:15``: a step a base policy survives). Per control
+or any ``PARAM=FROM:TO`` of motor_gain, kp, kd, friction (``kp=20:15``: a step a base policy survives), or
+``redraw``: each robot's four parameters drawn from Table 1's ranges at the start and again at the step. Per control
 step it records the mean over robots of the trunk-frame forward velocity and of the tracking reward
 exp(-|v_xy - c_xy|^2 / 0.25) (legged_gym's, unscaled, in [0, 1]); for a plastic policy also the modulators
 (the output of the module feeding them: mu, phi or the learned constants), the Frobenius norm of each robot's
