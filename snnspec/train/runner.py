@@ -155,10 +155,8 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
     summaries: dict[str, Any] = {}
     order = [p.name for p in enabled]
     stand_in: dict[str, Path] = {}
-    if start_from is not None and plans and plans[0].name in order and order.index(plans[0].name) > 0:
-        stand_in[order[order.index(plans[0].name) - 1]] = start_from
-    elif start_from is not None and plans:
-        stand_in[""] = start_from  # the first phase of the experiment: nothing before it
+    if start_from is not None and plans:
+        stand_in[_starts_from(plans[0], order)] = start_from  # "": the first phase of the experiment
     for plan in plans:
         done = run.done(plan.name)
         if done is not None:
@@ -168,7 +166,7 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
         if plan.name not in order:
             raise TrainError(f"phase '{plan.name}' is disabled (enabled: false) in this experiment or profile")
         k = order.index(plan.name)
-        before = plan.settings.start_from or (order[k - 1] if k > 0 else "")
+        before = _starts_from(plan, order)
         previous = stand_in.get(before) or (run.phase(before) / "policy" if before else None)
         if before not in stand_in and (run.phase(plan.name) / "checkpoint.pt").is_file():
             previous = None  # a resumed phase: its checkpoint holds the weights
@@ -178,6 +176,15 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
                                              start_from=previous, progress=progress, echo=echo)
         summaries[plan.name] = runner.run()
     return summaries
+
+
+def _starts_from(plan: Any, order: list[str]) -> str:
+    """The phase whose policy ``plan`` starts from: its ``start_from``, else the previous enabled phase ("" for
+    the first, or for a disabled one)."""
+    if plan.settings.start_from:
+        return plan.settings.start_from
+    k = order.index(plan.name) if plan.name in order else 0
+    return order[k - 1] if k > 0 else ""
 
 
 def phase_class(algorithm: str) -> Any:

@@ -76,6 +76,16 @@ def test_phase_one_resumes_bit_for_bit(run: Path, tmp_path: Path) -> None:
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_the_plastic_phase_alone_starts_from_a_policy_folder(run: Path, tmp_path: Path) -> None:
+    """``plastic`` names ``start_from: pretrain``: --start-from stands in for that phase, not for the one before
+    plastic in the experiment's order (the estimator)."""
+    out = tmp_path / "plastic"
+    r = train("--phase", "plastic", "--start-from", str(run / "pretrain" / "policy"), "--run-dir", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "phase 'plastic': 19 tensors from" in r.stderr  # the message wraps before the path
+    assert (out / "plastic" / "policy" / "weights.pt").is_file()
+
+
 def test_the_estimator_phase_reduces_the_mse_to_mu(run: Path, tmp_path: Path) -> None:
     out = tmp_path / "est"
     r = train("--phase", "estimator", "--start-from", str(run / "sma" / "policy"), "--run-dir", str(out),
