@@ -178,7 +178,7 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
     return summaries
 
 
-def _starts_from(plan: Any, order: list[str]) -> str:
+def _starts_from(plan: PhasePlan, order: list[str]) -> str:
     """The phase whose policy ``plan`` starts from: its ``start_from``, else the previous enabled phase ("" for
     the first, or for a disabled one)."""
     if plan.settings.start_from:
