@@ -87,7 +87,7 @@ def test_robots_spawn_on_rough_terrain_and_stand() -> None:
     xy = sim.qpos[:, :2]
     assert np.all(np.abs(xy) <= 4.0) and xy.std() > 0.5
     for _ in range(40):
-        r = sim.step(np.zeros((6, 12)))
+        sim.step(np.zeros((6, 12)))
     ground = sim.heightfield.height_at(sim.qpos[:, 0], sim.qpos[:, 1])
     clearance = sim.qpos[:, 2] - ground
     assert np.all((clearance > 0.1) & (clearance < 0.4)), clearance
