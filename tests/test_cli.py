@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import time
+
+import pytest
 from pathlib import Path
 
 from conftest import ROOT, SPECS
@@ -53,7 +56,8 @@ def test_usage_error_exits_2() -> None:
 
 
 def test_compile_writes_ir(tmp_path: Path) -> None:
-    r = run("compile", "specs/sma.yaml", "-o", str(tmp_path / "sma"))
+    # --png draws with Graphviz where it is installed and with matplotlib where it is not
+    r = run("compile", "specs/sma.yaml", "-o", str(tmp_path / "sma"), "--png")
     assert r.returncode == 0, r.stderr
     for name in ("ir.json", "graph.dot", "graph.png", "summary.txt", "torch/sma.py"):
         assert (tmp_path / "sma" / name).stat().st_size > 0
@@ -63,6 +67,15 @@ def test_compile_writes_ir(tmp_path: Path) -> None:
     assert "MACs per step" in r.stdout
     data = json.loads((tmp_path / "sma" / "ir.json").read_text())
     assert data["graph"]["cost"]["plastic_synapses"] == 8192
+
+
+def test_compile_without_graphviz_says_why_no_png(tmp_path: Path) -> None:
+    if shutil.which("dot"):
+        pytest.skip("graphviz is installed: the default draws graph.png")
+    r = run("compile", "specs/sma.yaml", "-o", str(tmp_path / "sma"))
+    assert r.returncode == 0, r.stderr
+    assert not (tmp_path / "sma" / "graph.png").exists()
+    assert "graph.png not drawn" in r.stdout + r.stderr
 
 
 def test_compile_library_is_an_error(tmp_path: Path) -> None:
