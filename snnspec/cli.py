@@ -57,6 +57,33 @@ def _guard(fn):
 SpecArg = Annotated[Path, typer.Argument(help="the spec file (YAML)", show_default=False, metavar="SPEC")]
 
 
+def _shown(path: str | Path) -> str:
+    """``path`` relative to the working directory where it lies below it."""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
+def _network_spec_only(spec: Path, command: str) -> None:
+    """``compile`` and ``run`` take network specs: an experiment spec exits 2 naming the network specs it trains."""
+    from snnspec.train.experiment import is_experiment
+
+    if not is_experiment(spec):
+        return
+    from snnspec.errors import SpecError
+    from snnspec.train.experiment import load_experiment
+
+    try:
+        policies = list(dict.fromkeys(_shown(p.policy) for p in load_experiment(spec).phases))
+    except SpecError:
+        policies = []
+    which = f"; its phases train {', '.join(policies)}" if policies else ""
+    _fail(f"error: {spec} is an experiment spec (kind: experiment), and '{command}' takes a network spec{which}. "
+          f"Train it with: snnspec train {spec}")
+
+
 @app.command()
 def validate(
     spec: SpecArg,
@@ -120,6 +147,7 @@ def compile_(
         from snnspec.ir.build import build_ir
         from snnspec.ir.export import write_outputs, write_text
 
+        _network_spec_only(spec, "compile")
         for b in backend:
             if b not in backends.names():
                 _fail(f"error: unknown backend '{b}' (available: {', '.join(backends.names())})")
@@ -164,6 +192,7 @@ def run_(
         from snnspec.api import BACKENDS
         from snnspec.simulate import save, simulate
 
+        _network_spec_only(spec, "run")
         if backend not in BACKENDS:
             _fail(f"error: unknown backend '{backend}' (available: {', '.join(BACKENDS)})")
         columns = (TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())

@@ -83,6 +83,15 @@ def test_compile_library_is_an_error(tmp_path: Path) -> None:
     assert r.returncode == 2 and "defines no 'network'" in r.stderr
 
 
+@pytest.mark.parametrize("command", ["compile", "run"])
+def test_experiment_spec_to_compile_or_run_names_its_network_specs(command: str, tmp_path: Path) -> None:
+    r = run(command, "specs/sma_quadruped.yaml", "-o", str(tmp_path / "out"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"is an experiment spec (kind: experiment), and '{command}' takes a network spec" in r.stderr
+    assert "specs/sma_nonplastic.yaml" in r.stderr and "snnspec train specs/sma_quadruped.yaml" in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_compile_to_a_file_is_an_error(tmp_path: Path) -> None:
     f = tmp_path / "file"
     f.write_text("x")
