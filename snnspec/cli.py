@@ -77,7 +77,7 @@ def _network_spec_only(spec: Path, command: str) -> None:
 
     try:
         policies = list(dict.fromkeys(_shown(p.policy) for p in load_experiment(spec).phases))
-    except SpecError:
+    except (SpecError, OSError, ValueError):  # the hint only; the error below stands without it
         policies = []
     which = f"; its phases train {', '.join(policies)}" if policies else ""
     _fail(f"error: {spec} is an experiment spec (kind: experiment), and '{command}' takes a network spec{which}. "

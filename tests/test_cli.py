@@ -7,9 +7,9 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
-from pathlib import Path
 
 from conftest import ROOT, SPECS
 
