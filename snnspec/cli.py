@@ -57,15 +57,6 @@ def _guard(fn):
 SpecArg = Annotated[Path, typer.Argument(help="the spec file (YAML)", show_default=False, metavar="SPEC")]
 
 
-def _shown(path: str | Path) -> str:
-    """``path`` relative to the working directory where it lies below it."""
-    p = Path(path)
-    try:
-        return str(p.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(p)
-
-
 def _network_spec_only(spec: Path, command: str) -> None:
     """``compile`` and ``run`` take network specs: an experiment spec exits 2 naming the network specs it trains."""
     from snnspec.train.experiment import is_experiment
@@ -73,10 +64,11 @@ def _network_spec_only(spec: Path, command: str) -> None:
     if not is_experiment(spec):
         return
     from snnspec.errors import SpecError
+    from snnspec.spec.loader import display_path
     from snnspec.train.experiment import load_experiment
 
     try:
-        policies = list(dict.fromkeys(_shown(p.policy) for p in load_experiment(spec).phases))
+        policies = list(dict.fromkeys(display_path(Path(p.policy)) for p in load_experiment(spec).phases))
     except (SpecError, OSError, ValueError):  # the hint only; the error below stands without it
         policies = []
     which = f"; its phases train {', '.join(policies)}" if policies else ""
