@@ -83,25 +83,9 @@ class A2CPhaseRun(PhaseRun):
     algorithm = "a2c"
 
     def param_groups(self) -> list[dict[str, Any]]:
-        """Three groups: the network's weights (``actor_lr``, default ``lr``: pre-trained in the phases before);
-        what the phase adds -- the modules that feed the modulators (mu), the rules' learnable parameters, and
-        any network tensor not taken from ``--start-from`` (e.g. a new projection) -- with the log std
-        (``lr``); the critic (``lr``)."""
-        actor, critic = self.policy.parameter_groups()
-        ir = self.policy.net.ir
-        feeders = {src for m in ir.nodes("modulator") for src in ir.graph.predecessors(m.name)}
-        rule_params = {f"net.params.{e.name}__{k}" for e in ir.projections() if e.plastic for k in e.rule_params}
-        names = {id(p): n for n, p in self.policy.named_parameters()}
-        taken = {f"net.{k}" for k in self.transferred}
-
-        def plastic(n: str) -> bool:
-            return (n == "log_std" or n in rule_params or any(n.startswith(f"net.mods.{f}.") for f in feeders)
-                    or bool(taken) and n not in taken)
-
-        lr = self.cfg.lr
-        return [{"params": [p for p in actor if not plastic(names[id(p)])], "lr": self.cfg.actor_lr or lr, "name": "actor"},
-                {"params": [p for p in actor if plastic(names[id(p)])], "lr": lr, "name": "plastic"},
-                {"params": critic, "lr": lr, "name": "critic"}]
+        """The pre-trained weights at ``actor_lr``; mu, the rules' parameters and the rest at ``lr``
+        (``PhaseRun.taken_and_new_groups``)."""
+        return self.taken_and_new_groups()
 
     @torch.no_grad()
     def collect(self) -> tuple[Rollout, dict[str, Any]]:
@@ -129,10 +113,9 @@ class A2CPhaseRun(PhaseRun):
             obs, priv = obs_n.to(dev), priv_n.to(dev)
         data.finish(policy.value(obs, priv), cfg.gamma, cfg.lam)
         self.obs, self.priv, self.state = obs, priv, state
-        dw = [state[k] for k in policy.net.META["synapse_state"] if k.endswith("__dW")]
         stats = {**self.episode_stats(), "reward_per_step": float(data.rewards.mean()),
                  **{f"reward/{k}": v for k, v in terms.items()}, "time/env_s": env_s,
-                 "plastic/dW_norm": float(torch.stack([d.flatten(1).norm(dim=1).mean() for d in dw]).sum()) if dw else 0.0,
+                 "plastic/dW_norm": self.dw_norm(state),
                  "plastic/t_mean": float(state["t"].float().mean()) if "t" in state else 0.0}
         return data, stats
 

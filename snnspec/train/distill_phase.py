@@ -7,6 +7,11 @@ iteration k, so the student soon drives and is taught on its own states (Ross et
 minibatches of robots, each re-running its robots' window from the saved state (``ActorCritic.window``, BPTT
 through the whole window), loss = mean ||mu - a_teacher||^2 + value_coef * mean (V - R)^2 with R the GAE
 returns of the executed actions (the critic is fitted on the student's behaviour for the PPO phase that follows).
+
+A plastic student (its synaptic traces, eligibility and dW carry from control step to control step) is re-run
+step by step like SMA's A2C window (``a2c_phase.unroll``): the imitation loss then reaches the modulators'
+encoder and the rule's parameters through the plastic dynamics of the window, and, as in A2C, what
+``--start-from`` provided learns at ``actor_lr`` while what the phase adds learns at ``lr``.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from typing import Any
 
 import torch
 
+from snnspec.train.a2c_phase import unroll
 from snnspec.train.phase_run import PhaseRun
 from snnspec.train.rollout import Rollout
 
@@ -50,6 +56,9 @@ class DistillPhaseRun(PhaseRun):
         super().__init__(*args, **kwargs)
         assert self.plan.teacher is not None
         self.teacher = load_teacher(self.plan.teacher)
+
+    def param_groups(self) -> list[dict[str, Any]]:
+        return self.taken_and_new_groups()
 
     @property
     def beta(self) -> float:
@@ -85,7 +94,7 @@ class DistillPhaseRun(PhaseRun):
         self.obs, self.priv, self.state = obs, priv, state
         stats = {**self.episode_stats(), "reward_per_step": float(data.rewards.mean()),
                  **{f"reward/{k}": v for k, v in terms.items()}, **{f"rate/{k}": v for k, v in rates.items()},
-                 "time/env_s": env_s, "beta": beta, "rollout_mse": agree}
+                 "time/env_s": env_s, "beta": beta, "rollout_mse": agree, "plastic/dW_norm": self.dw_norm(state)}
         return data, stats
 
     def update(self, data: Rollout) -> dict[str, float]:
@@ -95,7 +104,11 @@ class DistillPhaseRun(PhaseRun):
         sums = {"loss/imitation": 0.0, "loss/value": 0.0}
         n = 0
         for mb in data.minibatches(cfg.epochs, cfg.minibatches, self.generator):
-            mean, value = policy.window(mb.obs, mb.privileged, mb.start_state, mb.dones)
+            if policy.carried_state:
+                u = unroll(policy, mb, penalty=False)
+                mean, value = u.mean, u.value
+            else:
+                mean, value = policy.window(mb.obs, mb.privileged, mb.start_state, mb.dones)
             if not bool(torch.isfinite(mean).all()):
                 raise NonFiniteError("the action mean (re-run of a minibatch)")
             imitation = (mean - mb.actions).square().mean()
@@ -113,5 +126,5 @@ class DistillPhaseRun(PhaseRun):
         return {**{k: v / max(n, 1) for k, v in sums.items()}, "lr": float(self.optimizer.param_groups[0]["lr"])}
 
     def columns(self) -> list[str]:
-        return (self.common_columns() + ["beta", "rollout_mse", "loss/imitation", "loss/value", "lr"]
+        return (self.common_columns() + ["beta", "rollout_mse", "loss/imitation", "loss/value", "lr", "plastic/dW_norm"]
                 + self.tail_columns())

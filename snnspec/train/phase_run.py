@@ -73,6 +73,32 @@ class PhaseRun:
         return [{"params": actor, "lr": self.cfg.actor_lr or self.cfg.lr, "name": "actor"},
                 {"params": critic, "lr": self.cfg.lr, "name": "critic"}]
 
+    def taken_and_new_groups(self) -> list[dict[str, Any]]:
+        """Three groups: the network's weights (``actor_lr``, default ``lr``: pre-trained in the phases before);
+        what the phase adds -- the modules that feed the modulators (mu), the rules' learnable parameters, and
+        any network tensor not taken from ``--start-from`` (e.g. a new projection) -- with the log std
+        (``lr``); the critic (``lr``)."""
+        actor, critic = self.policy.parameter_groups()
+        ir = self.policy.net.ir
+        feeders = {src for m in ir.nodes("modulator") for src in ir.graph.predecessors(m.name)}
+        rule_params = {f"net.params.{e.name}__{k}" for e in ir.projections() if e.plastic for k in e.rule_params}
+        names = {id(p): n for n, p in self.policy.named_parameters()}
+        taken = {f"net.{k}" for k in self.transferred}
+
+        def new(n: str) -> bool:
+            return (n == "log_std" or n in rule_params or any(n.startswith(f"net.mods.{f}.") for f in feeders)
+                    or bool(taken) and n not in taken)
+
+        lr = self.cfg.lr
+        return [{"params": [p for p in actor if not new(names[id(p)])], "lr": self.cfg.actor_lr or lr, "name": "actor"},
+                {"params": [p for p in actor if new(names[id(p)])], "lr": lr, "name": "plastic"},
+                {"params": critic, "lr": lr, "name": "critic"}]
+
+    def dw_norm(self, state: dict[str, Any]) -> float:
+        """||dW|| per robot, mean over robots, summed over the plastic projections (0 without plasticity)."""
+        dw = [state[k] for k in self.policy.net.META["synapse_state"] if k.endswith("__dW")]
+        return float(torch.stack([d.flatten(1).norm(dim=1).mean() for d in dw]).sum()) if dw else 0.0
+
     def collect(self) -> tuple[Any, dict[str, Any]]:
         """Run the robots for one window; returns (the window, its metrics)."""
         raise NotImplementedError

@@ -134,3 +134,25 @@ def test_adapt_test_compares_policies_across_a_mid_episode_step(run: Path, tmp_p
     bad = subprocess.run([sys.executable, "-m", "snnspec.cli", "adapt-test", "--policy", "x=/nonexistent"],
                          capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert bad.returncode == 2 and "not a policy folder" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_distillation_into_a_plastic_student_reaches_mu_through_the_plasticity(run: Path, tmp_path: Path) -> None:
+    """The distill phase with SMA's plastic policy as the student (state carried from step to step: re-run step by
+    step) and SMA itself as the teacher: mu reaches the action only through dW, and it learns; the weights taken
+    from --start-from learn at actor_lr (here ~0), what the phase adds at lr."""
+    out = tmp_path / "ds"
+    r = train("--phase", "distill", "--start-from", str(run / "pretrain" / "policy"), "--run-dir", str(out),
+              "--set", "phases.distill.enabled=true", "--set", "phases.distill.policy=sma.yaml",
+              "--set", f"phases.distill.teacher={run / 'sma' / 'policy'}", "--set", "phases.distill.num_envs=8",
+              "--set", "phases.distill.steps_per_env=10", "--set", "phases.distill.iterations=2",
+              "--set", "phases.distill.beta_iterations=0", "--set", "phases.distill.minibatches=1",
+              "--set", "phases.distill.checkpoint_every=1", "--set", "phases.distill.lr=1e-2",
+              "--set", "phases.distill.actor_lr=1e-12", "--set", "phases.distill.walk_test.every=0")
+    assert r.returncode == 0, r.stderr
+    assert all(float(r["plastic/dW_norm"]) > 0 for r in rows(out / "distill" / "metrics.csv"))
+    first = ckpt.load(out / "distill" / "ckpt_000001.pt")["policy"]
+    last = {f"net.{k}": v for k, v in torch.load(out / "distill" / "policy" / "weights.pt", weights_only=True)["net"].items()}
+    mu = [k for k in first if k.startswith("net.mods.mu.")]
+    assert mu and any(not torch.equal(first[k], last[k]) for k in mu)  # mu learns: its gradient came through dW
+    pre = torch.load(run / "pretrain" / "policy" / "weights.pt", weights_only=True)["net"]
+    assert torch.allclose(last["net.params.plastic__W"], pre["params.h2_h3__W"], atol=1e-6)  # W0 at actor_lr
