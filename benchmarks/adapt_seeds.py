@@ -113,6 +113,16 @@ def summary(scenario_rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _no_nan(x: Any) -> Any:
+    if isinstance(x, float) and math.isnan(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _no_nan(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_no_nan(v) for v in x]
+    return x
+
+
 def _pm(x: tuple[float, float] | None) -> str:
     return "" if x is None else f"{x[0]:+.3f} ± {x[1]:.3f}"
 
@@ -147,8 +157,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{s['faster_than_reference']}, retains more in {s['retains_more_than_reference']}; knowing e "
               f"> 2 se in {s['knowing_e_above_2se']}, < -2 se in {s['knowing_e_below_2se']}")
         result["scenarios"][sc] = {"rows": sr, "summary": s}
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    if args.json:  # strict JSON: a spread of one run is null, not NaN
+        args.json.write_text(json.dumps(_no_nan(result), indent=2) + "\n")
     return 0
 
 

@@ -50,6 +50,9 @@ def test_seeds_are_combined_with_the_spread_over_runs(benchmark_script, tmp_path
     assert summ["faster_than_reference"] == 1 and summ["retains_more_than_reference"] == 1
     assert summ["knowing_e_above_2se"] == 1 and summ["knowing_e_below_2se"] == 0
     assert "over 2 runs" in capsys.readouterr().out
+    one = tmp_path / "one.json"
+    assert mod.main([str(a), "--contender", "F*", "--json", str(one)]) == 0
+    assert json.loads(one.read_text())["scenarios"]["motor_gain"]["summary"]["knowing_e"][1] is None  # no NaN
 
 
 def test_one_run_has_no_spread_and_no_match_is_an_error(benchmark_script, tmp_path: Path, capsys) -> None:
