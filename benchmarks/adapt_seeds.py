@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-WINDOWS = {"before": "before", "after_2s": "after_2s", "last_5s": "last_5s"}
+WINDOWS = ("before", "after_2s", "last_5s")  # adapt-test's summary windows: vx_<w>, effect[<w>]
 
 
 def load(path: Path) -> dict[str, Any]:
@@ -73,13 +73,13 @@ def rows(reports: list[dict[str, Any]], pattern: str, reference: str, window: st
             ref = refs.get(robots_key(rep, sc))
             frozen = by_key.get((sc, f"{label}, dW=0"))
             blind = by_key.get((sc, f"{label}, blind"))
-            vx = e[f"vx_{window}"] if window != "before" else e["vx_before"]
+            vx = e[f"vx_{window}"]
             row = {"file": rep["file"], "robot_seed": rep.get("seed"), "robots": rep.get("robots"), "scenario": sc,
                    "contender": label, "vx": vx, "retained": e.get("retained"),
-                   "plasticity": _effect(frozen and frozen.get("plasticity_effect"), WINDOWS[window]),
-                   "knowing_e": _effect(blind and blind.get("information_effect"), WINDOWS[window])}
+                   "plasticity": _effect(frozen and frozen.get("plasticity_effect"), window),
+                   "knowing_e": _effect(blind and blind.get("information_effect"), window)}
             if ref is not None:
-                ref_vx = ref[f"vx_{window}"] if window != "before" else ref["vx_before"]
+                ref_vx = ref[f"vx_{window}"]
                 row.update(reference_vx=ref_vx, reference_retained=ref.get("retained"), vs_reference=vx - ref_vx)
             out.append(row)
     return out
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("reports", nargs="+", type=Path, metavar="REPORT", help="adapt-test output folders or JSON files")
     ap.add_argument("--contender", default="*", help="glob over contender labels (default: every plain contender)")
     ap.add_argument("--reference", default="blind SNN", help="the non-adaptive contender to compare against")
-    ap.add_argument("--window", default="last_5s", choices=sorted(WINDOWS), help="summary window")
+    ap.add_argument("--window", default="last_5s", choices=WINDOWS, help="summary window")
     ap.add_argument("--json", type=Path, metavar="FILE", help="also write rows and summaries here")
     args = ap.parse_args(argv)
     all_rows = rows([load(p) for p in args.reports], args.contender, args.reference, args.window)

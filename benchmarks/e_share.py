@@ -29,21 +29,13 @@ def main() -> None:
     args = ap.parse_args()
 
     from snnspec import policy as policy_io
-    from snnspec.sim.config import EnvConfig
-    from snnspec.sim.env import QuadrupedEnv
-    from snnspec.train.adapt_test import NOMINAL
-    from snnspec.train.walk_test import eval_config
+    from snnspec.train.adapt_test import scenario_env
 
     torch.set_num_threads(args.threads)
     teacher, student = policy_io.load(args.teacher), policy_io.load(args.student)
     R = args.robots
-    cfg = eval_config(EnvConfig(), (0.5, 0.0, 0.0)).to_dict()
-    cfg["episode_length_s"] = 21.0
-    env = QuadrupedEnv(R, EnvConfig.from_dict(cfg), seed=args.seed, auto_reset=False)
+    env, nominal, changed = scenario_env(f"motor_gain=1.0:{args.gain}", R, 20.0, args.seed)
     ids = np.arange(R)
-    nominal = np.tile(np.array(NOMINAL), (R, 1))
-    changed = nominal.copy()
-    changed[:, 0] = args.gain
     obs, _ = env.reset()
     env.set_parameters(ids, nominal)
     priv = told = env.privileged

@@ -173,6 +173,30 @@ def redrawn_parameters(robots: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return rng.uniform(low, high, (robots, 4)), rng.uniform(low, high, (robots, 4))
 
 
+def scenario_env(scenario: str, robots: int, seconds: float, seed: int,
+                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), history_len: int = 0) -> tuple[Any, np.ndarray, np.ndarray]:
+    """The test's environment (flat ground, ``command``, no auto-reset, episodes a second longer than
+    ``seconds``) and the scenario's per-robot parameters before and after the step, [robots, 4] each."""
+    from snnspec.sim.config import EnvConfig
+    from snnspec.sim.env import QuadrupedEnv
+    from snnspec.train.walk_test import eval_config
+
+    index, before, after, _ = parse_scenario(scenario)
+    cfg = eval_config(EnvConfig(), command).to_dict()
+    cfg["episode_length_s"] = seconds + 1.0
+    if history_len:
+        cfg["history_len"] = history_len
+    env = QuadrupedEnv(robots, EnvConfig.from_dict(cfg), seed=seed, auto_reset=False)
+    if index < 0:
+        nominal, changed = redrawn_parameters(robots, seed)
+    else:
+        nominal = np.tile(np.array(NOMINAL), (robots, 1))
+        nominal[:, index] = before
+        changed = nominal.copy()
+        changed[:, index] = after
+    return env, nominal, changed
+
+
 @torch.no_grad()
 def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: float = 20.0, step_at: float = 10.0,
         seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0,
@@ -182,26 +206,12 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
     ``blind`` feeds the policy the privileged vector e of before the step for the rest of the episode (the
     robots' parameters do step): the same policy not told of the change, so that its run against the plain one
     says what knowing e is worth (for SMA: the modulators do not move at the step)."""
-    from snnspec.sim.config import EnvConfig
-    from snnspec.sim.env import QuadrupedEnv
-    from snnspec.train.walk_test import eval_config, trunk_velocity
+    from snnspec.train.walk_test import trunk_velocity
 
-    index, before, after, _ = parse_scenario(scenario)
-    cfg = eval_config(EnvConfig(), command).to_dict()
-    cfg["episode_length_s"] = seconds + 1.0
     frames = policy.net.META["inputs"].get("history", {}).get("history")
-    if frames:
-        cfg["history_len"] = int(frames)
-    env = QuadrupedEnv(robots, EnvConfig.from_dict(cfg), seed=seed, auto_reset=False)
+    env, nominal, changed = scenario_env(scenario, robots, seconds, seed, command, int(frames) if frames else 0)
     layer = plastic_layer(policy)
     ids = np.arange(robots)
-    if index < 0:
-        nominal, changed = redrawn_parameters(robots, seed)
-    else:
-        nominal = np.tile(np.array(NOMINAL), (robots, 1))
-        nominal[:, index] = before
-        changed = nominal.copy()
-        changed[:, index] = after
     try:
         obs, priv = env.reset()
         env.set_parameters(ids, nominal)
