@@ -5,7 +5,8 @@ forward, one backward for LIF) plus a few passes over the whole window for the p
 SSA program and adjoint plan the Torch templates print are printed here as C: for every neuron (element ``i``
 of ``[B, N]``) one loop over the T steps with the state in registers, reading the input current once and
 writing the spikes and the saved values once; the backward likewise, partial derivatives included. A rule step
-is printed as loop nests over (b, i, j) at each value's scope.
+is printed as loop nests over (b, i, j) at each value's scope, and every subexpression at its own
+(``_HoistPrinter``: a sigmoid of a per-post parameter inside a synapse value is computed once per j, not per synapse).
 
 ``window_source`` and ``rule_*_source`` return the C text (``None`` where a model uses something this printer
 does not know); the generated Torch module embeds it, and ``native.py`` compiles (``native_build.py``) and
@@ -18,7 +19,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-from snnspec.codegen import Printer, environment, render
+from snnspec.codegen import Printer, _balanced, environment, render
+from snnspec.expr.nodes import Binary, Call, Num, Sym
 from snnspec.spec import scopes
 
 
@@ -173,6 +175,79 @@ def _scopes_of(prog: Any, inputs: list[str], scopes: dict[str, str]) -> dict[str
     return scope
 
 
+class _HoistPrinter(CPrinter):
+    """A ``CPrinter`` for the rule loop nests that moves loop-invariant work out of the synapse loop.
+
+    ``at(node, level)`` prints ``node`` for a statement at ``level`` (b, j, i or ij: see ``_level``). Every
+    subexpression whose operands sit at a lower level (per-post values and constants inside a synapse value:
+    j; per-pre ones: i; projection scalars and the row's values: b) is bound once, ``const REAL_T h_<n> = ...;``,
+    in ``defs[<its level>]`` (the caller prints those lines at the head of that level's loop: the j level's
+    become per-thread arrays over j like any j value) and referenced by name; so are the transcendental calls,
+    powers and divisions at the statement's own level (common subexpressions within a loop body). A bound
+    subexpression printed again, anywhere in the nest, reuses its name (the text is the key). Subexpressions
+    that read a bar (``bars``: accumulators, not constant over a loop) stay where they are. The printed
+    arithmetic is unchanged, only named: the same values up to the compiler's reassociation and contraction
+    (FMA) choices, which differ around a named value."""
+
+    _COSTLY_FN = frozenset({"exp", "log", "sqrt", "tanh", "sigmoid"})
+    _COSTLY_OP = frozenset({"**", "/", "%"})
+
+    def __init__(self, names: dict[str, str], scope: dict[str, frozenset[str]], defs: dict[str, list[str]],
+                 bars: frozenset[str] = frozenset()) -> None:
+        super().__init__(names)
+        self.scope, self.defs, self.bars = scope, defs, bars
+        self.bound: dict[str, str] = {}  # printed text -> name
+        self._at: str | None = None
+        self._top: Any = None
+        self._lv: dict[int, tuple[Any, str | None]] = {}
+
+    def at(self, node: Any, level: str) -> str:
+        saved = self._at, self._top
+        self._at, self._top = level, node
+        try:
+            return self.top(node)
+        finally:
+            self._at, self._top = saved
+
+    def _level_of(self, n: Any) -> str | None:
+        """The loop level a subexpression can be computed at; None where it reads a bar."""
+        hit = self._lv.get(id(n))
+        if hit is not None and hit[0] is n:
+            return hit[1]
+        names = [s.name for s in n.symbols()]
+        lv = None if any(x in self.bars for x in names) else _level(frozenset().union(*(self.scope[x] for x in names)))
+        self._lv[id(n)] = (n, lv)  # (the node kept alive with its id)
+        return lv
+
+    def _costly(self, n: Any) -> bool:
+        return isinstance(n, Call) and n.fn in self._COSTLY_FN or isinstance(n, Binary) and n.op in self._COSTLY_OP
+
+    def expr(self, n: Any) -> str:
+        if self._at is None or isinstance(n, (Num, Sym)):
+            return super().expr(n)
+        lv = self._level_of(n)
+        if lv is None:
+            return super().expr(n)
+        top = n is self._top
+        if lv != self._at or (not top and self._costly(n)):
+            return self._bind(n, lv)
+        text = super().expr(n)
+        return text if top else self.bound.get(_strip(text), text)
+
+    def _bind(self, n: Any, level: str) -> str:
+        text = self.at(n, level)
+        name = self.bound.get(text)
+        if name is None:
+            name = self.bound[text] = f"h_{len(self.bound)}"
+            self.defs[level].append(f"const REAL_T {name} = {text};")
+        return name
+
+
+def _strip(s: str) -> str:
+    """``Printer.top``'s form of printed text: without a pair of outer parentheses."""
+    return s[1:-1] if s.startswith("(") and _balanced(s[1:-1]) else s
+
+
 def _strided(k: int, sc: frozenset[str]) -> str:
     """Index of pointer ``k`` at (b, i, j) with strides ``st`` (j: unit stride, checked by the caller)."""
     return " + ".join([f"b * st[{3 * k}]"] * ("b" in sc) + [f"i * st[{3 * k + 1}]"] * ("i" in sc) + ["j"] * ("j" in sc)) or "0"
@@ -184,18 +259,21 @@ def rule_forward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], fina
     ``S_<name>`` over j, which the caller provides). ``load(k, name, scope)`` is the C expression of input k,
     ``store(k, name, scope)`` the lvalue of output k. Loop nest: post-synaptic values (over j) > pre-synaptic
     values (over i) > synapse values (vectorised over j); each value at the level of its scope. Outputs may
-    alias their inputs: every input is read before its element is written."""
+    alias their inputs: every input is read before its element is written. Subexpressions sit at the level of
+    their own operands (``_HoistPrinter``), not of the value they are part of."""
     scope = _scopes_of(prog, inputs, scopes)
     if any("b" not in scope[f] for f in finals):
         return None  # an output without a batch index: leave it to the eager kernel
     names = {x: f"x_{k}" for k, x in enumerate(list(inputs) + [a.target for a in prog.forward])}
-    pr = CPrinter(names)
     levels: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
+    pr = _HoistPrinter(names, scope, levels)  # loop-invariant subexpressions bound at their own level
     for k, x in enumerate(inputs):
         levels[_level(scope[x])].append(f"const REAL_T {names[x]} = {load(k, x, scope[x])};")
     try:
         for a in prog.forward:
-            levels[_level(scope[a.target])].append(f"const REAL_T {names[a.target]} = {pr.top(a.expr)};")
+            lv = _level(scope[a.target])
+            code = pr.at(a.expr, lv)  # (first: it may bind subexpressions at this level too)
+            levels[lv].append(f"const REAL_T {names[a.target]} = {code};")
     except KeyError:
         return None
     writes: dict[str, list[str]] = {lv: [] for lv in levels}
@@ -248,8 +326,9 @@ def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], sav
 
     Same loop nest as the forward; a bar lives at the level of its variable's scope (a scalar, an array over j,
     or, for parameters, a buffer) and every contribution is added where its term's scope puts it, so the
-    reductions of ``sum_to`` happen in the loops. ``load(name, scope)``: an input's or saved output's value;
-    ``seed_load(name, scope)``: a final's incoming bar (None: zero); ``grad_store(name, scope, value)``: the
+    reductions of ``sum_to`` happen in the loops; their bar-free subexpressions (derivative factors such as
+    ``sgm (1 - sgm)``) are computed at their own level (``_HoistPrinter``). ``load(name, scope)``: an input's or
+    saved output's value; ``seed_load(name, scope)``: a final's incoming bar (None: zero); ``grad_store(name, scope, value)``: the
     statement that hands back an input's bar (not called for parameters). Seeds are read before the bar of the
     same element is handed back, so they may alias."""
     scope = _scopes_of(prog, inputs, scopes)
@@ -272,8 +351,9 @@ def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], sav
 
     names = dict(fwd_names)
     names.update({f"{v}_bar": bar_ref(v) for v in bar_vars})
-    pr = CPrinter(names)
     L: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # loads and recomputed forward values
+    # loop-invariant subexpressions of the recomputed values and of the contributions: bound in L at their level
+    pr = _HoistPrinter(names, scope, L, frozenset(f"{v}_bar" for v in bar_vars))
     for x in list(inputs) + list(saved_outputs):
         L[level[x]].append(f"const REAL_T {fwd_names[x]} = {load(x, scope[x])};")
     loaded = set(inputs) | set(saved_outputs)
@@ -281,12 +361,14 @@ def rule_backward_nest(prog: Any, inputs: list[str], scopes: dict[str, str], sav
         for a in recompute:
             if a.target in loaded:  # a saved output (or input): loaded, not recomputed
                 continue
-            L[level[a.target]].append(f"const REAL_T {fwd_names[a.target]} = {pr.top(a.expr)};")
+            code = pr.at(a.expr, level[a.target])
+            L[level[a.target]].append(f"const REAL_T {fwd_names[a.target]} = {code};")
         T: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}  # contributions
         for bt in adjoint:
             sc = frozenset().union(*(scope[s.name[:-4]] if s.name.endswith("_bar") else scope[s.name]
                                      for s in bt.term.symbols()))
-            T[_level(sc | (scope[bt.var] - {"b"}))].append(f"{bar_ref(bt.var)} += {pr.top(bt.term)};")
+            lv = _level(sc | (scope[bt.var] - {"b"}))
+            T[lv].append(f"{bar_ref(bt.var)} += {pr.at(bt.term, lv)};")
     except KeyError:
         return None
     init: dict[str, list[str]] = {"b": [], "j": [], "i": [], "ij": []}
