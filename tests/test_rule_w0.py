@@ -99,6 +99,39 @@ def test_w0_rule_in_the_group_kernel_equals_eager(monkeypatch: pytest.MonkeyPatc
         torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
 
 
+def test_stateless_rule_on_the_per_rule_kernel_equals_eager(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A rule whose only state is dW, with the group kernel off: the per-rule C kernel's one output is the new dW
+    (a tensor, as the reference kernel returns), forward and adjoint as the eager loop."""
+    import sys
+
+    from snnspec.backends.torch import native
+
+    model = snnspec.load(SPEC, dtype=torch.float64)
+    mod = sys.modules[type(model).__module__]
+    rule = next((v for k, v in vars(mod).items() if k.startswith("NATIVE_rule_")), None)
+    if rule is None or rule.lib() is None:
+        pytest.skip("no per-rule kernel (no C compiler)")
+    if getattr(mod, "NATIVE_group", None) is not None:
+        monkeypatch.setattr(mod.NATIVE_group, "ready", lambda *a, **k: False)
+    calls: list[str] = []
+    original = native.NativeRule._run
+    monkeypatch.setattr(native.NativeRule, "_run", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
+    g = torch.Generator().manual_seed(4)
+    T, B = 10, 3
+    X = _inputs(T, B, 4)
+    start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
+    results = []
+    for flag in ("1", "0"):
+        monkeypatch.setenv("SNNSPEC_NATIVE", flag)
+        results.append(window_with_grads(model, X, start))
+    assert sum(c.endswith("_fwd") for c in calls) == T, calls
+    (o1, s1, g1), (o0, s0, g0) = results
+    torch.testing.assert_close(o1["y"], o0["y"], rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(s1["plastic__dW"], s0["plastic__dW"], rtol=1e-12, atol=1e-12)
+    for k in g0:
+        torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
+
+
 def test_w0_in_integer_fixed_point_decays_like_the_float_rule() -> None:
     """The fixed backend's integer path prints ``W0`` too: with no modulation a plastic part started at 0.5
     decays as 0.5 (1 - decay)^T, up to the format's resolution."""
