@@ -35,3 +35,20 @@ rules:
     update:
       - E = gamma * E + lr * x_pre * x_post
       - W = W + M * E
+
+  modulated_target:
+    doc: >
+      Neuromodulated synaptic change without a Hebbian factor: the plastic part D = W - W0 relaxes towards a
+      target the modulators set, D <- (1 - k_j) D + k_j * bound_j * m_plus_i * m_minus_j, with the rate
+      k_j = clip(kr_j, 0, 1) and the bound per postsynaptic neuron, both learnable (0.12, about 8 steps, and
+      0.1 at the start); |D| <= bound_j while |m| <= 1 (tanh modulators). On an input projection that carries
+      a near-constant input (projected gravity, the command) it gives every postsynaptic neuron its own
+      e-dependent input current, as a direct projection of e would (docs/training.md, "DT1").
+    parameters:
+      bound: {value: 0.1, scope: post, learnable: true, doc: the target's scale per postsynaptic neuron}
+      kr: {value: 0.12, scope: post, learnable: true, doc: "relaxation rate per step, clipped to [0, 1]"}
+    modulators:
+      m_plus: {index: pre, doc: presynaptic factor of the target}
+      m_minus: {index: post, doc: postsynaptic factor of the target}
+    update:
+      - W = W0 + (1 - clip(kr, 0, 1)) * (W - W0) + clip(kr, 0, 1) * bound * m_plus * m_minus
