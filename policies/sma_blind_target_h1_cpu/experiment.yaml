@@ -1,0 +1,158 @@
+# resolved from specs/sma_quadruped.yaml (profile cpu, overrides ['phases.distill.policy=sma_target_h1.yaml', 'phases.distill.teacher=../runs/BE3/sma/policy', 'phases.distill.env.randomization={motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true}, resampling_time_s: 5}', 'phases.distill.num_envs=256', 'phases.distill.steps_per_env=30', 'phases.distill.iterations=300', 'phases.distill.beta_iterations=0', 'phases.distill.action_noise=0.1', 'phases.distill.epochs=1', 'phases.distill.minibatches=1', 'phases.distill.lr=3e-3', 'phases.distill.actor_lr=3e-5', 'phases.distill.walk_test.stop_when_walks=false', 'phases.distill.walk_test.every=50', 'phases.distill.max_minutes=90', 'phases.distill.init_std=0.3'], seed 0)
+snnspec: 1
+kind: experiment
+name: sma_quadruped
+doc: 'Synaptic Motor Adaptation on the A1-class quadruped: PPO pre-training of the
+  non-plastic spiking policy, then SMA''s A2C with truncated BPTT through the plastic
+  layer (phase 1), then the estimator phi (phase 2). Defaults are the paper''s appendix
+  (shared/reference/FACTS.md); profiles size the run to a machine.
+
+  '
+policy: /work/s14/specs/sma_nonplastic.yaml
+seed: 0
+env:
+  episode_length_s: 20.0
+phases:
+  distill:
+    algorithm: distill
+    enabled: true
+    policy: /work/s14/specs/sma_target_h1.yaml
+    teacher: /work/s14/runs/BE3/sma/policy
+    num_envs: 256
+    steps_per_env: 30
+    iterations: 300
+    beta_iterations: 0
+    actor:
+      steps_per_input: 4
+      reset: per_input
+    epochs: 1
+    max_minutes: 90
+    walk_test:
+      stop_when_walks: false
+      every: 50
+    env:
+      randomization:
+        motor_gain:
+          enabled: true
+        kp:
+          enabled: true
+        kd:
+          enabled: true
+        friction:
+          enabled: true
+        resampling_time_s: 5
+    action_noise: 0.1
+    minibatches: 1
+    lr: 0.003
+    actor_lr: 3.0e-05
+    init_std: 0.3
+  pretrain:
+    algorithm: ppo
+    doc: PPO pre-training of the non-plastic SNN (batch 25 x 10,000, 2,000 gradient
+      steps)
+    policy: /work/s14/specs/sma_nonplastic.yaml
+    num_envs: 1024
+    steps_per_env: 24
+    iterations: 1500
+    epochs: 5
+    minibatches: 4
+    lr: 0.001
+    lr_schedule: decay
+    lr_decay: 0.999
+    clip: 0.2
+    gamma: 0.99
+    lam: 0.95
+    entropy: 0.01
+    max_grad_norm: 1.0
+    actor:
+      steps_per_input: 4
+      reset: per_input
+    actor_lr: 0.0001
+    init_std: 0.3
+    max_minutes: 30
+    walk_test:
+      stop_when_walks: true
+  sma:
+    algorithm: a2c
+    doc: SMA phase 1, A2C through the plastic synapses (batch 30 x 2,048, 5,000 gradient
+      steps)
+    policy: /work/s14/specs/sma.yaml
+    env:
+      randomization:
+        motor_gain:
+          enabled: true
+        kp:
+          enabled: true
+        kd:
+          enabled: true
+        friction:
+          enabled: true
+    num_envs: 256
+    bptt: 30
+    iterations: 300
+    lr: 0.0003
+    lr_decay: 0.999
+    entropy: 0.005
+    trace_penalty: 0.01
+    actor_lr: 3.0e-05
+    init_std: 0.3
+    actor:
+      steps_per_input: 4
+      reset: per_input
+    walk_test:
+      every: 50
+  estimator:
+    algorithm: estimator
+    doc: SMA phase 2, the estimator phi regresses mu's modulators on-policy
+    policy: /work/s14/specs/sma_estimator.yaml
+    env:
+      randomization:
+        motor_gain:
+          enabled: true
+        kp:
+          enabled: true
+        kd:
+          enabled: true
+        friction:
+          enabled: true
+      history_len: 50
+    num_envs: 256
+    steps_per_env: 30
+    iterations: 150
+    lr: 0.0005
+    init_std: 0.3
+    actor:
+      steps_per_input: 4
+      reset: per_input
+    walk_test:
+      every: 50
+  plastic:
+    algorithm: a2c
+    doc: the plastic baseline, A2C like phase 1 from the pre-trained SNN, constant
+      modulators
+    policy: /work/s14/specs/sma_plastic.yaml
+    start_from: pretrain
+    env:
+      randomization:
+        motor_gain:
+          enabled: true
+        kp:
+          enabled: true
+        kd:
+          enabled: true
+        friction:
+          enabled: true
+    num_envs: 256
+    bptt: 30
+    iterations: 300
+    lr: 0.0003
+    lr_decay: 0.999
+    entropy: 0.005
+    trace_penalty: 0.01
+    actor_lr: 3.0e-05
+    init_std: 0.3
+    actor:
+      steps_per_input: 4
+      reset: per_input
+    walk_test:
+      every: 50
