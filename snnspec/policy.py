@@ -24,13 +24,16 @@ class PolicyError(Exception):
     """A policy folder is missing a file, or its weights do not fit its spec."""
 
 
-def save(folder: Path, policy: Any, spec_path: Path, metrics: dict[str, Any]) -> None:
+def save(folder: Path, policy: Any, spec_path: Path, metrics: dict[str, Any], text: str | None = None) -> None:
     """Write ``policy`` (an ``ActorCritic``) and the spec it was compiled from into ``folder`` (atomically
-    per file: a reader never sees a half-written one)."""
+    per file: a reader never sees a half-written one). ``text``: the spec as it was read when the policy was
+    built (a run passes it, so that an edit of the file during the run does not reach the folder); None reads
+    ``spec_path`` now."""
     import torch
 
     folder.mkdir(parents=True, exist_ok=True)
-    text = Path(spec_path).read_text(encoding="utf-8")
+    if text is None:
+        text = Path(spec_path).read_text(encoding="utf-8")
     tmp = folder / ".policy.yaml.tmp"
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, folder / "policy.yaml")

@@ -42,6 +42,8 @@ class PhaseRun:
         self.device = torch.device(device)
         self.progress, self.echo = progress, echo
         self.seed = seed
+        #: the policy spec as this run read it (saved with the policy: an edit during the run does not reach it)
+        self.spec_text = Path(plan.policy).read_text(encoding="utf-8")
         net = snnspec.load(plan.policy, backend="torch", device=self.device, seed=seed)
         self.policy = ActorCritic(net, QuadrupedEnv.action_dim, self.cfg.init_std, Drive.of(self.cfg.actor))
         #: the network tensors taken from the previous phase's policy
@@ -263,7 +265,7 @@ class PhaseRun:
         }
         try:
             ckpt.save(self.snapshot(), folder / f"ckpt_{self.iteration:06d}.pt")
-            policy_io.save(folder / "policy", self.policy, self.plan.policy, summary)
+            policy_io.save(folder / "policy", self.policy, self.plan.policy, summary, text=self.spec_text)
             (folder / "done.json").write_text(json.dumps(summary, indent=2) + "\n")
         except (ckpt.CheckpointError, OSError) as exc:
             raise TrainError(f"phase '{self.plan.name}': cannot write its result: {exc}", 3) from None
