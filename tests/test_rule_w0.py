@@ -82,9 +82,14 @@ def test_w0_rule_in_the_group_kernel_equals_eager(monkeypatch: pytest.MonkeyPatc
     group = getattr(sys.modules[type(model).__module__], "NATIVE_group", None)
     if group is None or group.lib() is None:
         pytest.skip("no group kernel (no C compiler)")
-    g = torch.Generator().manual_seed(9)
-    T, B = 12, 3
-    X = _inputs(T, B, 9)
+    _native_equals_eager(model, 12, 3, 9, monkeypatch)
+
+
+def _native_equals_eager(model, T: int, B: int, seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """One window from a perturbed start with the native kernels on and off: outputs, final states and every
+    gradient agree."""
+    g = torch.Generator().manual_seed(seed)
+    X = _inputs(T, B, seed)
     start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
     results = []
     for native in ("1", "0"):
@@ -116,20 +121,9 @@ def test_stateless_rule_on_the_per_rule_kernel_equals_eager(monkeypatch: pytest.
     calls: list[str] = []
     original = native.NativeRule._run
     monkeypatch.setattr(native.NativeRule, "_run", lambda self, f, *a: (calls.append(f), original(self, f, *a))[1])
-    g = torch.Generator().manual_seed(4)
-    T, B = 10, 3
-    X = _inputs(T, B, 4)
-    start = {k: v + 0.3 * torch.rand(v.shape, generator=g, dtype=torch.float64) for k, v in model.init_state(B).items()}
-    results = []
-    for flag in ("1", "0"):
-        monkeypatch.setenv("SNNSPEC_NATIVE", flag)
-        results.append(window_with_grads(model, X, start))
+    T = 10
+    _native_equals_eager(model, T, 3, 4, monkeypatch)
     assert sum(c.endswith("_fwd") for c in calls) == T, calls
-    (o1, s1, g1), (o0, s0, g0) = results
-    torch.testing.assert_close(o1["y"], o0["y"], rtol=1e-12, atol=1e-12)
-    torch.testing.assert_close(s1["plastic__dW"], s0["plastic__dW"], rtol=1e-12, atol=1e-12)
-    for k in g0:
-        torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-11, msg=lambda m: f"{k}: {m}")
 
 
 def test_w0_in_integer_fixed_point_decays_like_the_float_rule() -> None:
