@@ -18,8 +18,7 @@ from conftest import ROOT, window_with_grads  # noqa: E402
 
 # pull: the plastic part pulled back to W0 at a per-post rate sigmoid(kr) (not invertible: the group replays);
 # additive: an increment only (the group's backward runs the steps in reverse). Both read a post trace q (a j-level
-# value with a sigmoid of its own; a rule with no state of its own would also trip the per-rule kernel's forward,
-# which hands back a one-element tuple for the lone dW, outside what this file tests)
+# value with a sigmoid of its own; a rule with no state of its own is tests/test_rule_w0.py's)
 UPDATES = {
     "pull": "W = W0 + (1 - sigmoid(kr)) * (W - W0) + bound * sigmoid(kr) * exp(kp) * tanh(c) * M * N * s_pre * q",
     "additive": "W = W + bound * sigmoid(kr) * exp(kp) * tanh(c) * M * (N + s_pre) * q - 0.01 * exp(-kp) * sigmoid(kr)",

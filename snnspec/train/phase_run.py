@@ -42,9 +42,9 @@ class PhaseRun:
         self.device = torch.device(device)
         self.progress, self.echo = progress, echo
         self.seed = seed
+        net = snnspec.load(plan.policy, backend="torch", device=self.device, seed=seed)
         #: the policy spec as this run read it (saved with the policy: an edit during the run does not reach it)
         self.spec_text = Path(plan.policy).read_text(encoding="utf-8")
-        net = snnspec.load(plan.policy, backend="torch", device=self.device, seed=seed)
         self.policy = ActorCritic(net, QuadrupedEnv.action_dim, self.cfg.init_std, Drive.of(self.cfg.actor))
         #: the network tensors taken from the previous phase's policy
         self.transferred: list[str] = []
