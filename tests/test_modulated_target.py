@@ -36,7 +36,12 @@ def test_plastic_part_relaxes_to_the_modulators_target() -> None:
 
 
 def test_native_and_eager_windows_agree_with_gradients(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
     model = snnspec.load(SPEC, dtype=torch.float64)
+    group = getattr(sys.modules[type(model).__module__], "NATIVE_group", None)
+    if group is None or group.lib() is None:
+        pytest.skip("no group kernel (no C compiler): nothing native to compare")
     T, B = 12, 3
     X = _inputs(T, B, 2)
     start = model.init_state(B)
