@@ -362,7 +362,8 @@ def adapt_test(
             plain: dict[Path, at.Trace] = {}
             for label, folder, pol, variant in loaded:
                 tr = at.run(pol, label, sc, robots=robots, seconds=seconds, step_at=step_at, seed=seed,
-                            frozen=variant == "frozen", blind=variant == "blind")
+                            frozen=variant == "frozen", blind=variant == "blind",
+                            privileged=policy_io.privileged_mode(folder))
                 s = tr.summary(seconds)
                 entry = {"contender": label, "policy": str(folder), "scenario": sc, "frozen": variant == "frozen",
                          "blind": variant == "blind", **s}

@@ -4,7 +4,8 @@
         policy.yaml     the network spec (includes resolve against the standard library)
         weights.pt      {"net": state dict of the generated network, "log_std": [A], "drive": how a control
                         step drives the network (steps_per_input, reset, readout), "spec_sha256": ...}
-        metrics.json    what the run measured (walk test, samples, minutes, command line)
+        metrics.json    what the run measured (walk test, samples, minutes, command line) and how the
+                        environment defined the privileged vector e ("env": {"privileged": ...})
 
     policy = snnspec.policy.load("policies/sma_nonplastic_cpu")      # an ActorCritic, ready to step
     state = policy.init_state(64)
@@ -74,6 +75,39 @@ def load(folder: str | os.PathLike[str], device: str = "cpu") -> Any:
 def metrics(folder: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(folder) / "metrics.json"
     return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def privileged_mode(folder: str | os.PathLike[str]) -> str:
+    """How the run that trained the policy in ``folder`` defined the privileged vector e (``EnvConfig.privileged``:
+    "raw" or "effective"): from its metrics.json, else from the resolved experiment.yaml in the folder or in
+    the run directory two levels up (runs/NAME/PHASE/policy); "raw" where none says."""
+    import yaml
+
+    folder = Path(folder)
+    m = metrics(folder)
+    if isinstance(m.get("env"), dict) and "privileged" in m["env"]:
+        return str(m["env"]["privileged"])
+    for path in (folder / "experiment.yaml", folder.parent.parent / "experiment.yaml"):
+        if path.is_file():
+            data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+            phase = ((data.get("phases") or {}).get(m.get("phase")) or {}).get("env") or {}
+            return str(phase.get("privileged") or (data.get("env") or {}).get("privileged") or "raw")
+    return "raw"
+
+
+def privileged_mismatch(folder: str | os.PathLike[str], mode: str) -> str | None:
+    """Why the policy in ``folder`` cannot act in an environment whose privileged vector is ``mode``: its
+    actor reads e and was trained with e defined otherwise; None when it can (or its actor does not read e)."""
+    from snnspec.ir.build import build_ir
+
+    folder = Path(folder)
+    theirs = privileged_mode(folder)
+    if theirs == mode or not (folder / "policy.yaml").is_file():
+        return None
+    if "privileged" not in build_ir(str(folder / "policy.yaml")).inputs_read(["action"]):
+        return None
+    return (f"the policy in {folder} reads the privileged vector e as 'privileged: {theirs}' defined it, but "
+            f"this environment has 'privileged: {mode}'; set env.privileged: {theirs}")
 
 
 def transfer(policy: Any, folder: Path) -> list[str]:

@@ -20,7 +20,7 @@ import numpy as np
 
 from snnspec.sim import observations as obs_mod
 from snnspec.sim.config import EnvConfig
-from snnspec.sim.randomization import PRIVILEGED_DIM, ParameterSampler, normalise
+from snnspec.sim.randomization import PRIVILEGED_DIM, ParameterSampler, privileged_vector
 from snnspec.sim.rewards import active_terms, compute_rewards, update_feet_air_time
 from snnspec.sim.robot import (
     DEFAULT_JOINT_POS,
@@ -312,7 +312,7 @@ class QuadrupedSim:
     def _apply_params(self, ids: np.ndarray, params: np.ndarray) -> None:
         old_friction = self.params[ids, 3]
         self.params[ids] = params
-        self.priv[ids] = normalise(params)
+        self.priv[ids] = privileged_vector(params, self.cfg.privileged)
         changed = ids[params[:, 3] != old_friction]
         for i in changed.tolist():
             f = self.params[i, 3]

@@ -10,6 +10,12 @@ Parameters (one value per robot, resampled at that robot's reset, and mid-episod
 
 e(t) lists them in ``PRIVILEGED_FIELDS`` order, each normalised to [-1, 1] over its Table 1 range:
 e_k = 2 (p_k - low_k) / (high_k - low_k) - 1 (nominal values land inside: Kp 20 -> -0.4, g 1 -> 0, ...).
+
+The motor gain is not a quantity of its own for the dynamics: tau = clip(g (Kp (q* - q) - Kd qdot)) =
+clip(g Kp (q* - q) - g Kd qdot), so robots with equal (g Kp, g Kd, mu) move identically, and nothing a
+robot senses can tell g from Kp and Kd. ``privileged: effective`` (``EnvConfig``) reports the representative
+of that class, e = normalise(1, g Kp, g Kd, mu) -- what an estimator from the motion can recover -- instead of
+the raw parameters (``privileged: raw``, the default and the paper's).
 """
 
 from __future__ import annotations
@@ -41,6 +47,20 @@ def nominal_parameters(cfg: EnvConfig) -> np.ndarray:
 def normalise(params: np.ndarray) -> np.ndarray:
     """Map parameters (N, 4) to the privileged vector e (N, 4) in [-1, 1] over the Table 1 ranges."""
     return (2.0 * (params - _LOW) / (_HIGH - _LOW) - 1.0).astype(np.float32)
+
+
+def effective(params: np.ndarray) -> np.ndarray:
+    """(N, 4) the dynamically identical parameters with motor gain 1: (1, g Kp, g Kd, mu)."""
+    p = np.array(params, dtype=np.float64)
+    p[:, 1] *= p[:, 0]
+    p[:, 2] *= p[:, 0]
+    p[:, 0] = 1.0
+    return p
+
+
+def privileged_vector(params: np.ndarray, mode: str = "raw") -> np.ndarray:
+    """The privileged vector e (N, 4) of parameters (N, 4): ``mode`` "raw" or "effective" (module doc)."""
+    return normalise(effective(params) if mode == "effective" else params)
 
 
 def denormalise(e: np.ndarray) -> np.ndarray:

@@ -174,9 +174,11 @@ def redrawn_parameters(robots: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def scenario_env(scenario: str, robots: int, seconds: float, seed: int,
-                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), history_len: int = 0) -> tuple[Any, np.ndarray, np.ndarray]:
+                 command: tuple[float, float, float] = (0.5, 0.0, 0.0), history_len: int = 0,
+                 privileged: str = "raw") -> tuple[Any, np.ndarray, np.ndarray]:
     """The test's environment (flat ground, ``command``, no auto-reset, episodes a second longer than
-    ``seconds``) and the scenario's per-robot parameters before and after the step, [robots, 4] each."""
+    ``seconds``, e defined as ``privileged`` says) and the scenario's per-robot parameters before and after the
+    step, [robots, 4] each."""
     from snnspec.sim.config import EnvConfig
     from snnspec.sim.env import QuadrupedEnv
     from snnspec.train.walk_test import eval_config
@@ -184,6 +186,7 @@ def scenario_env(scenario: str, robots: int, seconds: float, seed: int,
     index, before, after, _ = parse_scenario(scenario)
     cfg = eval_config(EnvConfig(), command).to_dict()
     cfg["episode_length_s"] = seconds + 1.0
+    cfg["privileged"] = privileged
     if history_len:
         cfg["history_len"] = history_len
     env = QuadrupedEnv(robots, EnvConfig.from_dict(cfg), seed=seed, auto_reset=False)
@@ -200,16 +203,18 @@ def scenario_env(scenario: str, robots: int, seconds: float, seed: int,
 @torch.no_grad()
 def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: float = 20.0, step_at: float = 10.0,
         seed: int = 12345, command: tuple[float, float, float] = (0.5, 0.0, 0.0), raster_s: float = 1.0,
-        frozen: bool = False, blind: bool = False) -> Trace:
+        frozen: bool = False, blind: bool = False, privileged: str = "raw") -> Trace:
     """One contender in one scenario. ``frozen`` holds the plastic deviation dW at 0 after every control step
     (the rule's traces still run): the same policy with its plasticity switched off, for an ablation.
     ``blind`` feeds the policy the privileged vector e of before the step for the rest of the episode (the
     robots' parameters do step): the same policy not told of the change, so that its run against the plain one
-    says what knowing e is worth (for SMA: the modulators do not move at the step)."""
+    says what knowing e is worth (for SMA: the modulators do not move at the step). ``privileged``: how the
+    policy's training defined e (``EnvConfig.privileged``, ``policy.privileged_mode``)."""
     from snnspec.train.walk_test import trunk_velocity
 
     frames = policy.net.META["inputs"].get("history", {}).get("history")
-    env, nominal, changed = scenario_env(scenario, robots, seconds, seed, command, int(frames) if frames else 0)
+    env, nominal, changed = scenario_env(scenario, robots, seconds, seed, command, int(frames) if frames else 0,
+                                         privileged)
     layer = plastic_layer(policy)
     ids = np.arange(robots)
     try:

@@ -55,6 +55,13 @@ class DistillPhaseRun(PhaseRun):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         assert self.plan.teacher is not None
+        if self.plan.teacher.is_dir():
+            from snnspec import policy as policy_io
+            from snnspec.train.runner import TrainError
+
+            why = policy_io.privileged_mismatch(self.plan.teacher, self.env.cfg.privileged)
+            if why:
+                raise TrainError(f"phase '{self.plan.name}': the teacher: {why}")
         self.teacher = load_teacher(self.plan.teacher)
 
     def param_groups(self) -> list[dict[str, Any]]:

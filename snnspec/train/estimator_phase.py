@@ -11,6 +11,10 @@ phase 1's and stay frozen; only phi learns. One iteration:
   window's samples (mu's output a fixed target). Logged: the MSE, and the MSE of the best constant guess
   (the targets' variance) as its scale.
 
+The target may also be the privileged input itself (``target: privileged``, ``specs/sma_estimator_e.yaml``):
+then phi estimates e, the frozen mu reads phi's estimate, and L = mean || phi(history) - e ||^2, logged per
+field of e as well (how well each randomised quantity can be told from the history).
+
 phi and mu are modules of the spec, evaluated on their inputs alone (``ActorCritic.module``): the regression
 does not re-run the spiking network.
 """
@@ -38,6 +42,10 @@ class EstimatorPhaseRun(PhaseRun):
             raise TrainError(f"phase '{self.plan.name}': the policy {self.plan.policy} has no output "
                              f"{' or '.join(repr(m) for m in missing)}; an estimator phase needs 'estimate' (phi) and 'target' (mu)")
         self.estimator, self.target = outputs["estimate"], outputs["target"]
+        inputs = self.policy.net.META["inputs"]
+        if self.target in inputs and self.target != "privileged":
+            raise TrainError(f"phase '{self.plan.name}': the output 'target' is the input '{self.target}'; an "
+                             "estimator regresses a module's output or the 'privileged' input")
         need = self.policy.net.META["inputs"].get("history", {}).get("history")
         if need and need != self.env.cfg.history_len:
             raise TrainError(f"phase '{self.plan.name}': phi reads {need} history frames but the env keeps "
@@ -87,8 +95,16 @@ class EstimatorPhaseRun(PhaseRun):
     def update(self, data: dict[str, torch.Tensor]) -> dict[str, Any]:
         policy = self.policy
         with torch.no_grad():
-            target = policy.module(self.target, {"privileged": data["privileged"]})
-            baseline = float((target - target.mean(0)).pow(2).mean())
+            if self.target == "privileged":  # phi estimates e itself
+                target = data["privileged"].to(self.device, policy.dtype)
+            else:
+                target = policy.module(self.target, {"privileged": data["privileged"]})
+            variance = (target - target.mean(0)).pow(2).mean(0)
+            baseline = float(variance.mean())
+            fields = self._fields(target.shape[1])
+            if fields:  # each field's error before this update, relative to its variance
+                pred = policy.module(self.estimator, {"history": data["history"]})
+                per_field = (pred - target).pow(2).mean(0) / variance.clamp_min(1e-12)
         n = target.shape[0]
         per = max(1, n // self.cfg.minibatches)
         losses = []
@@ -102,10 +118,22 @@ class EstimatorPhaseRun(PhaseRun):
                 loss.backward()
                 self.optimizer.step()
                 losses.append(float(loss.detach()))
-        return {"loss/mse_first": losses[0], "loss/mse": losses[-1], "loss/target_variance": baseline,
-                "loss/mse_relative": losses[0] / max(baseline, 1e-12), "lr": float(self.optimizer.param_groups[0]["lr"])}
+        out = {"loss/mse_first": losses[0], "loss/mse": losses[-1], "loss/target_variance": baseline,
+               "loss/mse_relative": losses[0] / max(baseline, 1e-12)}
+        out.update({f"loss/mse_relative/{f}": float(v) for f, v in zip(fields, per_field)} if fields else {})
+        return {**out, "lr": float(self.optimizer.param_groups[0]["lr"])}
+
+    def _fields(self, width: int) -> list[str]:
+        """The names of e's fields when the target is e (one relative error each), else none."""
+        if self.target != "privileged":
+            return []
+        from snnspec.sim.randomization import PARAM_NAMES
+
+        return list(PARAM_NAMES) if width == len(PARAM_NAMES) else [f"e{k}" for k in range(width)]
 
     def columns(self) -> list[str]:
+        width = self.policy.net.META["inputs"].get("privileged", {}).get("size", 0)
+        per = [f"loss/mse_relative/{f}" for f in self._fields(width)]
         return (self.common_columns()
-                + ["loss/mse_first", "loss/mse", "loss/target_variance", "loss/mse_relative", "lr"]
+                + ["loss/mse_first", "loss/mse", "loss/target_variance", "loss/mse_relative", *per, "lr"]
                 + self.tail_columns())

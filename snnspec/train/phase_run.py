@@ -49,6 +49,11 @@ class PhaseRun:
         #: the network tensors taken from the previous phase's policy
         self.transferred: list[str] = []
         if start_from is not None:
+            from snnspec.train.runner import TrainError
+
+            why = policy_io.privileged_mismatch(start_from, plan.env.privileged)
+            if why:
+                raise TrainError(f"phase '{plan.name}': --start-from: {why}")
             taken = self.transferred = policy_io.transfer(self.policy, start_from)
             echo(f"phase '{plan.name}': {len(taken)} tensors from {start_from}")
         self.optimizer = torch.optim.Adam(self.param_groups())
@@ -262,6 +267,7 @@ class PhaseRun:
             "iterations": self.iteration, "samples": self.iteration * samples_per_it,
             "minutes": round(self.elapsed_s / 60, 2), "stopped": stop_reason,
             "walks": self.first_walk is not None, "first_walk": self.first_walk, "last_walk": self.last_walk,
+            "env": {"privileged": self.env.cfg.privileged},
         }
         try:
             ckpt.save(self.snapshot(), folder / f"ckpt_{self.iteration:06d}.pt")

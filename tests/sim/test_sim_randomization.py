@@ -7,7 +7,7 @@ import pytest
 
 from snnspec.sim.config import EnvConfig
 from snnspec.sim.engine import QuadrupedSim
-from snnspec.sim.randomization import PRIVILEGED_DIM, PRIVILEGED_FIELDS, denormalise, normalise
+from snnspec.sim.randomization import PRIVILEGED_DIM, PRIVILEGED_FIELDS, denormalise, effective, normalise
 
 ALL_ON = {
     "motor_gain": {"enabled": True, "low": 0.8, "high": 1.2},
@@ -107,6 +107,40 @@ def test_set_parameters_exact() -> None:
     assert sim.models[0] is sim.base_model
     np.testing.assert_allclose(sim.priv[1], normalise(sim.params[1:2])[0])
     sim.close()
+
+
+def _observations(params: list[float], steps: int = 60) -> np.ndarray:
+    """One robot from one seed under the same random actions: its observations [steps, 48]."""
+    sim = QuadrupedSim(1, EnvConfig(), seed=3)
+    sim.reset()
+    sim.set_parameters(np.array([0]), np.array([params]))
+    rng = np.random.default_rng(0)
+    out = [sim.step(0.5 * rng.standard_normal((1, 12))).obs[0] for _ in range(steps)]
+    sim.close()
+    return np.array(out)
+
+
+def test_motor_gain_acts_only_through_g_kp_and_g_kd() -> None:
+    """tau = clip(g (Kp e - Kd qdot)): a robot with gain 0.8 at (Kp 20, Kd 0.5) moves exactly as one with gain
+    1 at (16, 0.4) -- what makes g unobservable, and the 'effective' privileged vector the observable one."""
+    weak = _observations([0.8, 20.0, 0.5, 1.0])
+    np.testing.assert_array_equal(weak, _observations([1.0, 16.0, 0.4, 1.0]))
+    assert np.abs(weak - _observations([1.0, 20.0, 0.5, 1.0])).max() > 0.05  # the gain does act
+
+
+def test_effective_privileged_vector() -> None:
+    p = np.array([[0.8, 20.0, 0.5, 1.0], [1.0, 16.0, 0.4, 1.0], [1.2, 30.0, 0.6, 0.4]])
+    np.testing.assert_allclose(effective(p)[2], [1.0, 36.0, 0.72, 0.4])
+    sims = {m: QuadrupedSim(3, EnvConfig.from_dict({"privileged": m}), seed=0) for m in ("raw", "effective")}
+    for mode, sim in sims.items():
+        sim.reset()
+        sim.set_parameters(np.arange(3), p)
+        np.testing.assert_allclose(sim.priv, normalise(effective(p) if mode == "effective" else p), atol=1e-6)
+        sim.close()
+    np.testing.assert_allclose(sims["effective"].priv[0], sims["effective"].priv[1], atol=1e-6)
+    assert not np.allclose(sims["raw"].priv[0], sims["raw"].priv[1])
+    with pytest.raises(ValueError, match="privileged"):
+        EnvConfig.from_dict({"privileged": "true"})
 
 
 def test_friction_changes_the_physics() -> None:

@@ -77,6 +77,28 @@ def test_a_blind_run_keeps_the_pre_step_e_from_the_policy_only() -> None:
     assert np.array_equal(told.dw_norm[:k], blind.dw_norm[:k]) and not np.array_equal(told.dw_norm[k + 5:], blind.dw_norm[k + 5:])
 
 
+@pytest.mark.skipif(not (SMA / "weights.pt").is_file(), reason="the committed SMA policy is not here")
+def test_an_effective_e_policy_sees_the_gain_step_as_softer_gains() -> None:
+    """With ``privileged="effective"`` the gain step 1.0 -> 0.8 reaches mu as the e of (1, 16, 0.4, mu), the
+    robot that moves identically; before the step (g = 1) both definitions give mu the same e."""
+    from snnspec import policy as policy_io
+
+    pol = policy_io.load(SMA)
+    kw = dict(robots=2, seconds=5.5, step_at=5.0, seed=5, privileged="effective")
+    gain = at.run(pol, "x", "motor_gain", **kw)
+    env, nominal, changed = at.scenario_env("motor_gain", 2, 1.0, 5, privileged="effective")
+    try:
+        env.reset()
+        env.set_parameters(np.arange(2), changed)
+        assert np.allclose(env.privileged.numpy()[:, :3], [0.0, 2 * (16 - 12.5) / 25 - 1, 2 * (0.4 - 0.25) / 0.5 - 1])
+    finally:
+        env.close()
+    raw = at.run(pol, "x", "motor_gain", **{**kw, "privileged": "raw"})
+    k = int(round(5.0 / gain.dt))
+    assert np.allclose(gain.modulators[:k], raw.modulators[:k])  # at g = 1 the two definitions agree
+    assert not np.allclose(gain.modulators[k + 1], raw.modulators[k + 1])
+
+
 def test_the_redraw_scenario_draws_table_1_parameters_the_same_for_every_contender() -> None:
     before, after = at.redrawn_parameters(64, 12345)
     again, _ = at.redrawn_parameters(64, 12345)

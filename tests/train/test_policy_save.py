@@ -27,3 +27,22 @@ def test_the_saved_spec_is_the_text_read_at_the_start(tmp_path: Path) -> None:
     for k, v in policy.net.state_dict().items():
         torch.testing.assert_close(loaded.net.state_dict()[k], v)
 
+
+
+def test_the_privileged_mode_a_policy_was_trained_with(tmp_path: Path) -> None:
+    """metrics.json says it; older folders fall back to the run's resolved experiment.yaml; else raw."""
+    policy = ActorCritic(snnspec.load(SPECS / "sma_nonplastic.yaml", backend="torch", seed=1), 12, init_std=0.5)
+    new = tmp_path / "new"
+    policy_io.save(new, policy, SPECS / "sma_nonplastic.yaml", {"phase": "sma", "env": {"privileged": "effective"}})
+    assert policy_io.privileged_mode(new) == "effective"
+    assert policy_io.privileged_mismatch(new, "raw") is None  # its actor does not read e
+    old = tmp_path / "run" / "sma" / "policy"
+    policy_io.save(old, policy, SPECS / "sma_nonplastic.yaml", {"phase": "sma"})
+    assert policy_io.privileged_mode(old) == "raw"
+    (tmp_path / "run" / "experiment.yaml").write_text(
+        "# resolved\nenv: {privileged: raw}\nphases:\n  sma: {env: {privileged: effective}}\n  other: {}\n")
+    assert policy_io.privileged_mode(old) == "effective"
+    reads_e = ActorCritic(snnspec.load(SPECS / "sma.yaml", backend="torch", seed=1), 12, init_std=0.5)
+    policy_io.save(old, reads_e, SPECS / "sma.yaml", {"phase": "other"})
+    assert policy_io.privileged_mode(old) == "raw"
+    assert "privileged: raw" in (policy_io.privileged_mismatch(old, "effective") or "")

@@ -95,6 +95,34 @@ def test_the_estimator_phase_reduces_the_mse_to_mu(run: Path, tmp_path: Path) ->
     assert mse[-1] < 0.7 * mse[0], mse  # measured on each new window before its update
 
 
+def test_the_estimator_can_estimate_e_for_a_frozen_mu(run: Path, tmp_path: Path) -> None:
+    """``target: privileged``: phi regresses e itself (logged per field of e), mu reads phi, mu is phase 1's."""
+    out = tmp_path / "est_e"
+    r = train("--phase", "estimator", "--start-from", str(run / "sma" / "policy"), "--run-dir", str(out),
+              "--set", "phases.estimator.policy=sma_estimator_e.yaml", "--set", "phases.estimator.iterations=5",
+              "--set", "phases.estimator.epochs=8")
+    assert r.returncode == 0, r.stderr
+    logged = rows(out / "estimator" / "metrics.csv")
+    mse = [float(x["loss/mse_first"]) for x in logged]
+    assert mse[-1] < mse[0], mse
+    assert {f"loss/mse_relative/{f}" for f in ("motor_gain", "kp", "kd", "friction")} <= set(logged[0])
+    pol, mu_given = policy_io.load(out / "estimator" / "policy"), policy_io.load(run / "sma" / "policy")
+    assert pol.net.ir.inputs_read(["action"]) == ["history", "obs"]
+    for k, v in mu_given.net.state_dict().items():
+        if k.startswith("mods.mu."):
+            assert torch.equal(pol.net.state_dict()[k], v), k  # phase 1's mu, frozen
+    assert policy_io.privileged_mode(out / "estimator" / "policy") == "raw"
+
+
+def test_a_policy_reading_e_refuses_an_env_that_defines_e_otherwise(run: Path, tmp_path: Path) -> None:
+    """Phase 1's policy read e as (g, Kp, Kd, mu); an estimator phase in 'privileged: effective' would feed
+    its mu a different vector: a clear error, exit 2, before any training."""
+    r = train("--phase", "estimator", "--start-from", str(run / "sma" / "policy"), "--run-dir", str(tmp_path / "x"),
+              "--set", "env.privileged=effective")
+    assert r.returncode != 0
+    assert "privileged: raw" in r.stderr and "env.privileged" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_the_deployed_estimator_policy_reads_no_privileged_input(run: Path) -> None:
     pol = policy_io.load(run / "estimator" / "policy")
     assert pol.net.ir.inputs_read(["action"]) == ["history", "obs"]
