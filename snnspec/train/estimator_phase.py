@@ -105,6 +105,7 @@ class EstimatorPhaseRun(PhaseRun):
             if fields:  # each field's error before this update, relative to its variance
                 pred = policy.module(self.estimator, {"history": data["history"]})
                 per_field = (pred - target).pow(2).mean(0) / variance.clamp_min(1e-12)
+                per_field[variance < 1e-10] = float("nan")  # a constant field (g under 'privileged: effective')
         n = target.shape[0]
         per = max(1, n // self.cfg.minibatches)
         losses = []

@@ -116,7 +116,7 @@ class DistillPhase(PhaseBase):
     ``value_coef`` times the critic's GAE regression, so the next phase starts with a fitted critic."""
 
     algorithm: Literal["distill"]
-    teacher: str = Field(min_length=1, description="an rsl_rl actor checkpoint (.pt) or an snnspec policy folder, relative to this file")
+    teacher: str = Field(min_length=1, description="an rsl_rl actor checkpoint (.pt) or an snnspec policy folder, relative to this file, or the name of an earlier phase of this experiment, whose policy it distils")
     num_envs: PosInt = 1024
     steps_per_env: PosInt = 24
     iterations: PosInt = 100
@@ -242,6 +242,7 @@ class PhasePlan:
     policy: FsPath
     env: Any  # EnvConfig
     teacher: Optional[FsPath] = None  # distill phases: the teacher actor (file or policy folder)
+    teacher_phase: Optional[str] = None  # distill phases: the earlier phase whose policy is the teacher
 
     @property
     def algorithm(self) -> str:
@@ -407,12 +408,18 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
                 others = [n for n in spec.phases if n != pname]
                 raise merged.error(("phases", pname, "start_from"), f"no phase '{settings.start_from}' to start from"
                                    f"{did_you_mean(settings.start_from, others)}; the other phases: {', '.join(others)}")
-            teacher = None
-            if isinstance(settings, DistillPhase):
+            teacher, teacher_phase = None, None
+            if isinstance(settings, DistillPhase) and settings.teacher in spec.phases:
+                order = list(spec.phases)
+                if order.index(settings.teacher) >= order.index(pname):
+                    raise merged.error(("phases", pname, "teacher"), f"the teacher '{settings.teacher}' must be a phase "
+                                       f"before '{pname}' (its policy is what this phase distils)")
+                teacher_phase = settings.teacher
+            elif isinstance(settings, DistillPhase):
                 teacher = (FsPath(settings.teacher) if FsPath(settings.teacher).is_absolute() else base / settings.teacher).resolve()
                 if not (teacher.is_file() or (teacher / "weights.pt").is_file()):
-                    raise merged.error(("phases", pname, "teacher"), f"no teacher at {teacher} (an rsl_rl actor checkpoint or an snnspec policy folder, relative to {name})")
-            exp.phases.append(PhasePlan(pname, settings, policy, env, teacher))
+                    raise merged.error(("phases", pname, "teacher"), f"no teacher at {teacher} (an rsl_rl actor checkpoint, an snnspec policy folder relative to {name}, or an earlier phase)")
+            exp.phases.append(PhasePlan(pname, settings, policy, env, teacher, teacher_phase))
         except SpecError as exc:
             errors += exc.diagnostics
     if errors:

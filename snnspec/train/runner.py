@@ -18,6 +18,8 @@ continues bit for bit as the uninterrupted run would have; at most the iteration
 
 from __future__ import annotations
 
+import dataclasses
+
 import hashlib
 import json
 import os
@@ -56,7 +58,7 @@ def experiment_digest(exp: Experiment, seed: int) -> str:
     data["policy"] = sha(data["policy"])
     for p in data.get("phases", {}).values():
         for key in ("policy", "teacher"):
-            if p.get(key):
+            if p.get(key) and p[key] not in data["phases"]:  # a teacher phase's policy is made by the run
                 p[key] = sha(p[key])
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
@@ -172,6 +174,13 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
             previous = None  # a resumed phase: its checkpoint holds the weights
         elif before not in stand_in and previous is not None and not (previous / "weights.pt").is_file():
             raise TrainError(f"phase '{plan.name}' starts from phase '{before}''s policy, which {run.root} does not hold yet; run that phase first")
+        if plan.teacher_phase is not None:
+            teacher = run.phase(plan.teacher_phase) / "policy"
+            if not (teacher / "weights.pt").is_file():
+                raise TrainError(f"phase '{plan.name}' distils phase '{plan.teacher_phase}''s policy, which {run.root} "
+                                 f"does not hold yet; run that phase first, or give a teacher with "
+                                 f"--set phases.{plan.name}.teacher=PATH")
+            plan = dataclasses.replace(plan, teacher=teacher)
         runner = phase_class(plan.algorithm)(plan, run.phase(plan.name), seed=seed + k, device=device,
                                              start_from=previous, progress=progress, echo=echo)
         summaries[plan.name] = runner.run()

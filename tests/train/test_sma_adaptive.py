@@ -1,0 +1,69 @@
+"""The adaptive recipe (specs/sma_adaptive.yaml) end to end on its smoke profile: the blind pre-training, the
+expert, SMA phase 1 as a distillation of the expert (a teacher given by phase name), phase 2 estimating e for
+the frozen mu; the effective e throughout."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from snnspec import policy as policy_io
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEC = ROOT / "specs" / "sma_adaptive.yaml"
+FAST = ["--profile", "smoke", "--threads", "1", "--set", "env.nthread=1"]
+PHASES = ("distill", "pretrain", "expert", "sma", "estimator")
+
+
+def train(*args: str, spec: Path = SPEC) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snnspec.cli", "train", str(spec), *FAST, *args],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("adaptive") / "run"
+    r = train("--run-dir", str(root))
+    assert r.returncode == 0, r.stderr
+    return root
+
+
+def test_every_phase_leaves_a_policy_trained_with_the_effective_e(run: Path) -> None:
+    for phase in PHASES:
+        folder = run / phase / "policy"
+        assert (folder / "weights.pt").is_file(), phase
+        assert policy_io.privileged_mode(folder) == "effective", phase
+    assert "privileged" in policy_io.load(run / "expert" / "policy").net.ir.inputs_read(["action"])
+
+
+def test_phase_two_estimates_e_for_the_frozen_mu_and_deploys_without_it(run: Path) -> None:
+    sma, est = policy_io.load(run / "sma" / "policy"), policy_io.load(run / "estimator" / "policy")
+    assert est.net.ir.inputs_read(["action"]) == ["history", "obs"]
+    mu = {k: v for k, v in sma.net.state_dict().items() if k.startswith("mods.mu.")}
+    assert mu and all(torch.equal(est.net.state_dict()[k], v) for k, v in mu.items())
+    header = (run / "estimator" / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert "loss/mse_relative/kp" in header
+
+
+def test_a_teacher_phase_must_have_run(tmp_path: Path) -> None:
+    """``--phase sma`` alone in a new run directory: the expert it distils is not there -- a clear error."""
+    r = train("--phase", "sma", "--start-from", str(ROOT / "policies" / "sma_nonplastic_cpu"),
+              "--run-dir", str(tmp_path / "x"))
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert "distils phase 'expert'" in r.stderr and "phases.sma.teacher=PATH" in r.stderr
+
+
+def test_a_teacher_phase_after_the_student_is_a_located_error(tmp_path: Path) -> None:
+    shutil.copytree(ROOT / "specs", tmp_path / "specs")
+    spec = tmp_path / "specs" / "sma_adaptive.yaml"
+    text = spec.read_text()
+    spec.write_text(text.replace("    teacher: expert\n", "    teacher: estimator\n"))
+    r = train("--run-dir", str(tmp_path / "x"), spec=spec)
+    line = next(i for i, s in enumerate(text.splitlines(), 1) if s == "    teacher: expert")
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert f"sma_adaptive.yaml:{line}" in r.stderr and "must be a phase before 'sma'" in r.stderr
