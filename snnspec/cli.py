@@ -305,7 +305,7 @@ def adapt_test(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="where adapt_test.json and the PNG figures go (default: RUN/adapt_test, else adapt_test/)")] = None,
     threads: Annotated[int, typer.Option("--threads", min=1, metavar="N", help="torch threads")] = 2,
     frozen: Annotated[bool, typer.Option("--frozen", help="also run every plastic contender with its plasticity off (dW held at 0 after every control step): the ablation that says whether the plasticity does the adapting; prints the paired difference per window with its standard error over robots")] = False,
-    blind: Annotated[bool, typer.Option("--blind", help="also run every contender that reads the privileged vector e with e held at its pre-step value (the robots still change): what knowing the change is worth, as a paired difference like --frozen's")] = False,
+    blind: Annotated[bool, typer.Option("--blind", help="also run every contender that reads the privileged vector e with e held at its pre-step value (the robots still change), and every estimator-driven one with phi's history window held: what knowing the change is worth, as a paired difference like --frozen's")] = False,
 ) -> None:
     """Step a motor parameter mid-episode and compare how the policies recover.
 
@@ -351,7 +351,7 @@ def adapt_test(
             loaded.append((label, folder, pol, ""))
             if frozen and at.plastic_layer(pol) is not None:
                 loaded.append((f"{label}, dW=0", folder, pol, "frozen"))
-            if blind and "privileged" in pol.net.ir.inputs_read(["action"]):
+            if blind and {"privileged", "history"} & set(pol.net.ir.inputs_read(["action"])):
                 loaded.append((f"{label}, blind", folder, pol, "blind"))
         target = out or ((run_dir / "adapt_test") if run_dir is not None else Path("adapt_test"))
         traces, report = [], {"robots": robots, "seconds": seconds, "step_at": step_at, "seed": seed, "results": []}

@@ -103,14 +103,17 @@ class ActorCritic(nn.Module):
         return self.module(self.net.META["outputs"]["value"], self._inputs(obs, privileged)).squeeze(-1)
 
     def module(self, name: str, x: dict[str, Tensor]) -> Tensor:
-        """A module of the spec (an MLP, a history convolution) on its input sources ``x`` alone."""
-        meta = self.net.META["modules"].get(name)
-        if meta is None or not all(s in x for s in meta["sources"]):
+        """A module of the spec (an MLP, a history convolution) on its input sources ``x`` alone; a source that
+        is itself a module (mu reading phi's estimate of e) is evaluated first."""
+        mods = self.net.META["modules"]
+        meta = mods.get(name)
+        if meta is None or not all(s in x or s in mods for s in meta["sources"]):
             raise ValueError(f"'{name}' is not a module over the inputs {sorted(x)}")
         src = meta["sources"]
         if not src:  # a learned constant: the leading shape of any input
             return self.net.mods[name](next(iter(x.values())))
-        return self.net.mods[name](x[src[0]] if len(src) == 1 else torch.cat([x[s] for s in src], -1))
+        given = [x[s] if s in x else self.module(s, x) for s in src]
+        return self.net.mods[name](given[0] if len(given) == 1 else torch.cat(given, -1))
 
     @property
     def reads_history(self) -> bool:

@@ -34,8 +34,8 @@ PARAMETERS = ("motor_gain", "kp", "kd", "friction")  # the order of QuadrupedEnv
 _LABELS = ("motor gain", "Kp", "Kd", "friction")
 TRACKING_SIGMA = 0.25
 #: the labels of a run directory's phases, in the order they are compared
-RUN_PHASES = {"pretrain": "non-adaptive SNN", "plastic": "plastic SNN (no mu)", "sma": "SMA (mu, expert)",
-              "estimator": "SMA (phi)"}
+RUN_PHASES = {"pretrain": "non-adaptive SNN", "plastic": "plastic SNN (no mu)", "expert": "expert (reads e)",
+              "sma": "SMA (mu, expert)", "estimator": "SMA (phi)"}
 
 
 class ScenarioError(ValueError):
@@ -208,7 +208,9 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
     (the rule's traces still run): the same policy with its plasticity switched off, for an ablation.
     ``blind`` feeds the policy the privileged vector e of before the step for the rest of the episode (the
     robots' parameters do step): the same policy not told of the change, so that its run against the plain one
-    says what knowing e is worth (for SMA: the modulators do not move at the step). ``privileged``: how the
+    says what knowing e is worth (for SMA: the modulators do not move at the step); for a policy that reads the
+    (observation, action) history through an estimator, the window phi sees is held as well, so phi's estimate
+    stays its pre-step one while the policy's own observation goes on. ``privileged``: how the
     policy's training defined e (``EnvConfig.privileged``, ``policy.privileged_mode``)."""
     from snnspec.train.walk_test import trunk_velocity
 
@@ -230,12 +232,14 @@ def run(policy: Any, name: str, scenario: str, *, robots: int = 64, seconds: flo
         hist = policy.reads_history
         for k in range(steps):
             if k == k_step:
-                told = priv
+                told, told_h = priv, (env.history.to(dev) if hist else None)
                 env.set_parameters(ids, changed)
                 priv = env.privileged
             if blind and k >= k_step:
                 priv = told
             h = env.history.to(dev) if hist else None
+            if blind and hist and k >= k_step:
+                h = told_h  # phi's window as it was before the step: its estimate does not move
             probes = (layer[1],) if layer else ()
             action, state, seen = policy.probe(obs.to(dev), priv.to(dev), state, probes, h)
             if frozen and layer is not None:

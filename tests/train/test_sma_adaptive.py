@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -46,6 +47,11 @@ def test_phase_two_estimates_e_for_the_frozen_mu_and_deploys_without_it(run: Pat
     assert est.net.ir.inputs_read(["action"]) == ["history", "obs"]
     mu = {k: v for k, v in sma.net.state_dict().items() if k.startswith("mods.mu.")}
     assert mu and all(torch.equal(est.net.state_dict()[k], v) for k, v in mu.items())
+    h = torch.randn(3, 50, 60, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():  # a module over a module: mu evaluated on phi's estimate
+        e_hat = est.module("phi", {"history": h})
+        assert e_hat.shape == (3, 4)
+        assert torch.allclose(est.module("mu", {"history": h}), sma.module("mu", {"privileged": e_hat}))
     header = (run / "estimator" / "metrics.csv").read_text().splitlines()[0].split(",")
     assert "loss/mse_relative/kp" in header
 
@@ -67,3 +73,17 @@ def test_a_teacher_phase_after_the_student_is_a_located_error(tmp_path: Path) ->
     line = next(i for i, s in enumerate(text.splitlines(), 1) if s == "    teacher: expert")
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert f"sma_adaptive.yaml:{line}" in r.stderr and "must be a phase before 'sma'" in r.stderr
+
+
+def test_a_blind_estimator_run_holds_phi_s_window(run: Path) -> None:
+    """adapt-test's ``blind`` for a phi-driven policy: phi's history is held at the step, so its estimate and mu's
+    modulators stop moving while the robot and the policy's observation go on (the smoke policy's dW is too
+    small to flip a spike in half a second, so the velocities are not compared)."""
+    from snnspec.train import adapt_test as at
+
+    pol = policy_io.load(run / "estimator" / "policy")
+    kw = dict(robots=2, seconds=5.5, step_at=5.0, seed=5, privileged="effective")
+    told, blind = at.run(pol, "x", "motor_gain", **kw), at.run(pol, "x", "motor_gain", blind=True, **kw)
+    k = int(round(5.0 / told.dt))
+    assert np.array_equal(told.vx[:k], blind.vx[:k]) and np.array_equal(told.modulators[:k], blind.modulators[:k])
+    assert np.allclose(blind.modulators[k:], blind.modulators[k]) and not np.allclose(told.modulators[k + 1:], told.modulators[k])
