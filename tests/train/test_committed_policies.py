@@ -24,7 +24,8 @@ def test_a_committed_policy_walks_forward(folder: Path) -> None:
     pol = policy_io.load(folder)
     assert pol.spiking, "a policy folder here holds a spiking policy"
     frames = pol.net.META["inputs"].get("history", {}).get("history")  # an estimator-driven policy's window
-    cfg = EnvConfig.from_dict({"commands": CommandConfig.fixed(0.5).__dict__, **({"history_len": frames} if frames else {})})
+    cfg = EnvConfig.from_dict({"commands": CommandConfig.fixed(0.5).__dict__, "privileged": policy_io.privileged_mode(folder),
+                               **({"history_len": frames} if frames else {})})
     env = QuadrupedEnv(16, cfg, seed=777, auto_reset=False)
     obs, priv = env.reset()
     state = pol.init_state(16)
