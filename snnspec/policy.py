@@ -89,9 +89,14 @@ def privileged_mode(folder: str | os.PathLike[str]) -> str:
         return str(m["env"]["privileged"])
     for path in (folder / "experiment.yaml", folder.parent.parent / "experiment.yaml"):
         if path.is_file():
-            data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-            phase = ((data.get("phases") or {}).get(m.get("phase")) or {}).get("env") or {}
-            return str(phase.get("privileged") or (data.get("env") or {}).get("privileged") or "raw")
+            data = yaml.safe_load(path.read_text(encoding="utf-8"))
+            data = data if isinstance(data, dict) else {}
+            name = m.get("phase") if isinstance(m.get("phase"), str) else None  # hand-written metrics may differ
+            phases = data.get("phases") if isinstance(data.get("phases"), dict) else {}
+            phase = phases.get(name) if isinstance(phases.get(name), dict) else {}
+            own = phase.get("env") if isinstance(phase.get("env"), dict) else {}
+            top = data.get("env") if isinstance(data.get("env"), dict) else {}
+            return str(own.get("privileged") or top.get("privileged") or "raw")
     return "raw"
 
 

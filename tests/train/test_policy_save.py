@@ -46,3 +46,5 @@ def test_the_privileged_mode_a_policy_was_trained_with(tmp_path: Path) -> None:
     policy_io.save(old, reads_e, SPECS / "sma.yaml", {"phase": "other"})
     assert policy_io.privileged_mode(old) == "raw"
     assert "privileged: raw" in (policy_io.privileged_mismatch(old, "effective") or "")
+    policy_io.save(old, reads_e, SPECS / "sma.yaml", {"phase": {"name": "sma", "what": "hand-written"}})
+    assert policy_io.privileged_mode(old) == "raw"  # a metrics.json written by hand: no phase name to look up
