@@ -53,7 +53,7 @@ class PhaseRun:
 
             why = policy_io.privileged_mismatch(start_from, plan.env.privileged)
             if why:
-                raise TrainError(f"phase '{plan.name}': --start-from: {why}")
+                raise TrainError(f"phase '{plan.name}' starts from a policy it cannot run: {why}")
             taken = self.transferred = policy_io.transfer(self.policy, start_from)
             echo(f"phase '{plan.name}': {len(taken)} tensors from {start_from}")
         self.optimizer = torch.optim.Adam(self.param_groups())
