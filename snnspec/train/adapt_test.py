@@ -35,7 +35,7 @@ _LABELS = ("motor gain", "Kp", "Kd", "friction")
 TRACKING_SIGMA = 0.25
 #: the labels of a run directory's phases, in the order they are compared
 RUN_PHASES = {"pretrain": "non-adaptive SNN", "plastic": "plastic SNN (no mu)", "expert": "expert (reads e)",
-              "sma": "SMA (mu, expert)", "estimator": "SMA (phi)"}
+              "sma": "SMA (mu)", "estimator": "SMA (phi)"}
 
 
 class ScenarioError(ValueError):
