@@ -18,24 +18,7 @@ env:
   privileged: effective
 
 phases:
-  # behaviour cloning of the committed MLP walker into the SNN that still observes base_lin_vel (the committed
-  # policies/sma_nonplastic_cpu's recipe); the blind SNN then starts from it (docs/training.md, section 3,
-  # "A sighted start": straight into the blind SNN, the base walks slower and the expert learns less use of e)
-  sighted:
-    algorithm: distill
-    doc: the SNN that observes its trunk velocity, cloned from the MLP walker
-    policy: sma_nonplastic.yaml
-    teacher: ../policies/mlp_a1_walk.pt
-    num_envs: 1024
-    steps_per_env: 24
-    iterations: 80
-    beta_iterations: 10
-    epochs: 5
-    max_minutes: 25
-    actor: {steps_per_input: 4, reset: per_input}
-    walk_test: {stop_when_walks: true}
-
-  # the same cloning into the blind SNN (base_lin_vel's rows held at zero), from the sighted one
+  # behaviour cloning of the committed MLP walker (which observes base_lin_vel) into the blind SNN
   distill:
     algorithm: distill
     policy: sma_blind_nonplastic.yaml
@@ -47,7 +30,8 @@ phases:
     epochs: 5
     max_minutes: 25
     actor: {steps_per_input: 4, reset: per_input}
-    walk_test: {stop_when_walks: true}
+    # all 80 iterations: stopped at the first walk (50) the base walks slower (docs/training.md, "A longer blind base")
+    walk_test: {stop_when_walks: false}
 
   pretrain:
     algorithm: ppo
@@ -139,10 +123,6 @@ profiles:
   # every phase end to end in about a minute (CI)
   smoke:
     env.episode_length_s: 2.0
-    phases.sighted.num_envs: 16
-    phases.sighted.steps_per_env: 8
-    phases.sighted.iterations: 2
-    phases.sighted.walk_test: {every: 2, robots: 4, seconds: 1.0, skip_s: 0.5, stop_when_walks: false}
     phases.distill.num_envs: 16
     phases.distill.steps_per_env: 8
     phases.distill.iterations: 2

@@ -18,7 +18,7 @@ from snnspec import policy as policy_io
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = ROOT / "specs" / "sma_adaptive.yaml"
 FAST = ["--profile", "smoke", "--threads", "1", "--set", "env.nthread=1"]
-PHASES = ("sighted", "distill", "pretrain", "expert", "sma", "estimator")
+PHASES = ("distill", "pretrain", "expert", "sma", "estimator")
 
 
 def train(*args: str, spec: Path = SPEC) -> subprocess.CompletedProcess:
