@@ -190,7 +190,8 @@ class EnvConfig:
     history_len: int = 10
     obs_clip: float = 100.0
     nthread: int = 2
-    #: the privileged vector e: "raw" (g, Kp, Kd, mu) or "effective" (1, g Kp, g Kd, mu), normalised
+    #: the privileged vector e: "raw" (g, Kp, Kd, mu) or "effective" (1, g Kp, g Kd, mu), normalised; or
+    #: "effective_delta", the effective e minus its nominal value
     #: (``randomization.py``: only g Kp and g Kd act on the robot)
     privileged: str = "raw"
     control: ControlConfig = field(default_factory=ControlConfig)
@@ -226,8 +227,8 @@ class EnvConfig:
             raise ConfigError("control.decimation must be >= 1 and control.sim_dt > 0")
         if self.history_len < 1:
             raise ConfigError("history_len must be >= 1")
-        if self.privileged not in ("raw", "effective"):
-            raise ConfigError(f"privileged must be 'raw' or 'effective', got {self.privileged!r}")
+        if self.privileged not in ("raw", "effective", "effective_delta"):
+            raise ConfigError(f"privileged must be 'raw', 'effective' or 'effective_delta', got {self.privileged!r}")
         if self.randomization.mode not in ("uniform", "grid"):
             raise ConfigError(f"randomization.mode must be 'uniform' or 'grid', got {self.randomization.mode!r}")
         if self.randomization.grid_points < 1:

@@ -15,7 +15,9 @@ The motor gain is not a quantity of its own for the dynamics: tau = clip(g (Kp (
 clip(g Kp (q* - q) - g Kd qdot), so robots with equal (g Kp, g Kd, mu) move identically, and nothing a
 robot senses can tell g from Kp and Kd. ``privileged: effective`` (``EnvConfig``) reports the representative
 of that class, e = normalise(1, g Kp, g Kd, mu) -- what an estimator from the motion can recover -- instead of
-the raw parameters (``privileged: raw``, the default and the paper's).
+the raw parameters (``privileged: raw``, the default and the paper's). ``privileged: effective_delta`` is the
+effective e minus its value at the nominal robot (g 1, Kp 20, Kd 0.5, mu 1): zero at nominal, so a pathway
+that reads e is silent until the parameters differ from the nominal ones.
 """
 
 from __future__ import annotations
@@ -58,8 +60,16 @@ def effective(params: np.ndarray) -> np.ndarray:
     return p
 
 
+#: the nominal robot's parameters (motor gain, Kp, Kd, friction)
+NOMINAL_PARAMS = np.array([[1.0, 20.0, 0.5, 1.0]])
+PRIVILEGED_MODES = ("raw", "effective", "effective_delta")
+
+
 def privileged_vector(params: np.ndarray, mode: str = "raw") -> np.ndarray:
-    """The privileged vector e (N, 4) of parameters (N, 4): ``mode`` "raw" or "effective" (module doc)."""
+    """The privileged vector e (N, 4) of parameters (N, 4): ``mode`` "raw", "effective" or "effective_delta"
+    (module doc)."""
+    if mode == "effective_delta":
+        return normalise(effective(params)) - normalise(effective(NOMINAL_PARAMS))
     return normalise(effective(params) if mode == "effective" else params)
 
 

@@ -143,6 +143,20 @@ def test_effective_privileged_vector() -> None:
         EnvConfig.from_dict({"privileged": "true"})
 
 
+def test_effective_delta_is_zero_at_the_nominal_robot() -> None:
+    """``privileged: effective_delta``: the effective e minus the nominal robot's -- zero at nominal, and the
+    same differences between robots as the effective e."""
+    p = np.array([[1.0, 20.0, 0.5, 1.0], [0.8, 20.0, 0.5, 1.0], [1.0, 16.0, 0.4, 1.0], [1.2, 30.0, 0.6, 0.4]])
+    sim = QuadrupedSim(4, EnvConfig.from_dict({"privileged": "effective_delta"}), seed=0)
+    sim.reset()
+    sim.set_parameters(np.arange(4), p)
+    np.testing.assert_allclose(sim.priv[0], 0.0, atol=1e-6)
+    np.testing.assert_allclose(sim.priv[1], sim.priv[2], atol=1e-6)  # the gain step is a Kp and Kd step
+    eff = normalise(effective(p))
+    np.testing.assert_allclose(sim.priv - sim.priv[0], eff - eff[0], atol=1e-6)
+    sim.close()
+
+
 def test_friction_changes_the_physics() -> None:
     """A robot pushed sideways slides farther on low friction than on high friction."""
     base = {"noise": {"enabled": False}, "reset": {"joint_pos_scale": [1.0, 1.0], "base_lin_vel": 0.0, "base_ang_vel": 0.0}}
