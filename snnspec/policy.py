@@ -79,8 +79,8 @@ def metrics(folder: str | os.PathLike[str]) -> dict[str, Any]:
 
 def privileged_mode(folder: str | os.PathLike[str]) -> str:
     """How the run that trained the policy in ``folder`` defined the privileged vector e (``EnvConfig.privileged``:
-    "raw", "effective" or "effective_delta"): from its metrics.json, else from the resolved experiment.yaml in the folder or in
-    the run directory two levels up (runs/NAME/PHASE/policy); "raw" where none says."""
+    "raw", "effective" or "effective_delta"): from its metrics.json, else from the resolved experiment.yaml in
+    the folder or in the run directory two levels up (runs/NAME/PHASE/policy); "raw" where none says."""
     import yaml
 
     folder = Path(folder)
