@@ -62,7 +62,6 @@ def effective(params: np.ndarray) -> np.ndarray:
 
 #: the nominal robot's parameters (motor gain, Kp, Kd, friction)
 NOMINAL_PARAMS = np.array([[1.0, 20.0, 0.5, 1.0]])
-PRIVILEGED_MODES = ("raw", "effective", "effective_delta")
 
 
 def privileged_vector(params: np.ndarray, mode: str = "raw") -> np.ndarray:
