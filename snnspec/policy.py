@@ -89,15 +89,16 @@ def privileged_mode(folder: str | os.PathLike[str]) -> str:
         return str(m["env"]["privileged"])
     for path in (folder / "experiment.yaml", folder.parent.parent / "experiment.yaml"):
         if path.is_file():
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
-            data = data if isinstance(data, dict) else {}
+            data = _mapping(yaml.safe_load(path.read_text(encoding="utf-8")))
             name = m.get("phase") if isinstance(m.get("phase"), str) else None  # hand-written metrics may differ
-            phases = data.get("phases") if isinstance(data.get("phases"), dict) else {}
-            phase = phases.get(name) if isinstance(phases.get(name), dict) else {}
-            own = phase.get("env") if isinstance(phase.get("env"), dict) else {}
-            top = data.get("env") if isinstance(data.get("env"), dict) else {}
-            return str(own.get("privileged") or top.get("privileged") or "raw")
+            own = _mapping(_mapping(_mapping(data.get("phases")).get(name)).get("env"))
+            return str(own.get("privileged") or _mapping(data.get("env")).get("privileged") or "raw")
     return "raw"
+
+
+def _mapping(value: Any) -> dict:
+    """``value`` if it is a mapping, else an empty one (a hand-edited YAML file may hold anything)."""
+    return value if isinstance(value, dict) else {}
 
 
 def privileged_mismatch(folder: str | os.PathLike[str], mode: str) -> str | None:

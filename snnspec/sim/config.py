@@ -11,6 +11,9 @@ import types
 from dataclasses import dataclass, field
 from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
 
+#: how ``EnvConfig.privileged`` defines e (``randomization.privileged_vector``)
+PRIVILEGED_MODES = ("raw", "effective", "effective_delta")
+
 T = TypeVar("T")
 
 
@@ -227,8 +230,8 @@ class EnvConfig:
             raise ConfigError("control.decimation must be >= 1 and control.sim_dt > 0")
         if self.history_len < 1:
             raise ConfigError("history_len must be >= 1")
-        if self.privileged not in ("raw", "effective", "effective_delta"):
-            raise ConfigError(f"privileged must be 'raw', 'effective' or 'effective_delta', got {self.privileged!r}")
+        if self.privileged not in PRIVILEGED_MODES:
+            raise ConfigError(f"privileged must be one of {', '.join(PRIVILEGED_MODES)}, got {self.privileged!r}")
         if self.randomization.mode not in ("uniform", "grid"):
             raise ConfigError(f"randomization.mode must be 'uniform' or 'grid', got {self.randomization.mode!r}")
         if self.randomization.grid_points < 1:

@@ -61,14 +61,14 @@ def effective(params: np.ndarray) -> np.ndarray:
 
 
 #: the nominal robot's parameters (motor gain, Kp, Kd, friction)
-NOMINAL_PARAMS = np.array([[1.0, 20.0, 0.5, 1.0]])
+NOMINAL = (1.0, 20.0, 0.5, 1.0)
 
 
 def privileged_vector(params: np.ndarray, mode: str = "raw") -> np.ndarray:
     """The privileged vector e (N, 4) of parameters (N, 4): ``mode`` "raw", "effective" or "effective_delta"
     (module doc)."""
     if mode == "effective_delta":
-        return normalise(effective(params)) - normalise(effective(NOMINAL_PARAMS))
+        return normalise(effective(params)) - normalise(effective(np.array([NOMINAL])))
     return normalise(effective(params) if mode == "effective" else params)
 
 

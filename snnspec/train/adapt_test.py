@@ -29,7 +29,6 @@ SCENARIOS: dict[str, tuple[int, float, float, str]] = {
     # Table 1's ranges (RandomizationConfig) and gets a fresh draw at the step
     "redraw": (-1, float("nan"), float("nan"), "all four parameters redrawn from Table 1's ranges"),
 }
-NOMINAL = (1.0, 20.0, 0.5, 1.0)  # motor gain, Kp, Kd, friction
 PARAMETERS = ("motor_gain", "kp", "kd", "friction")  # the order of QuadrupedEnv.set_parameters' columns
 _LABELS = ("motor gain", "Kp", "Kd", "friction")
 TRACKING_SIGMA = 0.25
@@ -193,6 +192,8 @@ def scenario_env(scenario: str, robots: int, seconds: float, seed: int,
     if index < 0:
         nominal, changed = redrawn_parameters(robots, seed)
     else:
+        from snnspec.sim.randomization import NOMINAL
+
         nominal = np.tile(np.array(NOMINAL), (robots, 1))
         nominal[:, index] = before
         changed = nominal.copy()

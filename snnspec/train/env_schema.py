@@ -21,7 +21,7 @@ from snnspec.sim import config as env_config
 CHOICES: dict[tuple[str, str], Any] = {
     ("RandomizationConfig", "mode"): Literal["uniform", "grid"],
     ("TerrainConfig", "preset"): Literal["flat", "paper", "table1", "custom"],
-    ("EnvConfig", "privileged"): Literal["raw", "effective", "effective_delta"],
+    ("EnvConfig", "privileged"): Literal[env_config.PRIVILEGED_MODES],
 }
 _CONFIG = ConfigDict(extra="forbid", strict=True)
 
