@@ -393,6 +393,35 @@ def adapt_test(
 
 
 @app.command()
+def export(
+    checkpoints: Annotated[list[Path], typer.Argument(help="checkpoints of a run (RUN/<phase>/ckpt_000100.pt or checkpoint.pt), or phase folders (their checkpoint.pt)", show_default=False, metavar="CKPT")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="DIR", help="the policy folder to write (one checkpoint only; default: policy_<iteration> beside each checkpoint)")] = None,
+    force: Annotated[bool, typer.Option("--force", help="overwrite a policy folder that exists")] = False,
+) -> None:
+    """Write training checkpoints as policy folders, so that any kept iteration of a phase can be run, walk-tested
+    or adapt-tested like the phase's final policy (e.g. snnspec export runs/x/expert/ckpt_*.pt, then
+    snnspec adapt-test --policy "100=runs/x/expert/policy_000100" ...)."""
+
+    @_guard
+    def body() -> None:
+        from snnspec.train.export import ExportError
+        from snnspec.train.export import export as run_export
+
+        if out is not None and len(checkpoints) > 1:
+            _fail(f"error: -o/--out names one policy folder, but {len(checkpoints)} checkpoints were given")
+        for path in checkpoints:
+            try:
+                folder, m = run_export(path, out, force=force)
+            except ExportError as exc:
+                _fail(f"error: {exc}")
+            walk = m.get("last_walk") or {}
+            seen = f"; last walk test vx {walk['vx']:.3f} m/s at iteration {walk['iteration']}" if walk.get("vx") is not None else ""
+            typer.echo(f"wrote {folder} (phase '{m['phase']}', iteration {m['iterations']}, {m['samples']:,} samples{seen})")
+
+    body()
+
+
+@app.command()
 def schema(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="write to this file instead of stdout")] = None,
 ) -> None:
