@@ -11,7 +11,11 @@ doc: >
   through a plastic layer 3) is specs/sma_quadruped.yaml.
 
 policy: sma_blind_nonplastic.yaml
-seed: 0
+# by default the recipe starts from the committed blind base B0 (policies/sma_blind_nonplastic_cpu): its expert
+# learns a use of e on every seed tried, the from-scratch bases' do not (docs/training.md, "B0 on two more expert
+# seeds"); seed 2 gives the expert, sma and estimator phases the seeds 2, 3, 4 of the committed
+# policies/sma_adaptive_* (trained after the two base phases); --profile scratch trains the base first
+seed: 2
 
 env:
   episode_length_s: 20.0
@@ -21,6 +25,7 @@ phases:
   # behaviour cloning of the committed MLP walker (which observes base_lin_vel) into the blind SNN
   distill:
     algorithm: distill
+    enabled: false
     policy: sma_blind_nonplastic.yaml
     teacher: ../policies/mlp_a1_walk.pt
     num_envs: 1024
@@ -36,6 +41,7 @@ phases:
   pretrain:
     algorithm: ppo
     doc: PPO fine-tuning of the blind non-plastic SNN on flat ground at the nominal parameters
+    enabled: false
     policy: sma_blind_nonplastic.yaml
     num_envs: 1024
     steps_per_env: 24
@@ -58,7 +64,7 @@ phases:
     algorithm: a2c
     doc: the blind expert, A2C with e read directly by h1
     policy: sma_blind_expert.yaml
-    start_from: pretrain
+    start_from: ../policies/sma_blind_nonplastic_cpu
     env:
       randomization: {motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true},
                       resampling_time_s: 5}
@@ -81,7 +87,7 @@ phases:
     doc: SMA phase 1, the expert distilled into the input-plastic policy through its plasticity
     policy: sma_blind_target.yaml
     teacher: expert
-    start_from: pretrain
+    start_from: ../policies/sma_blind_nonplastic_cpu
     env:
       randomization: {motor_gain: {enabled: true}, kp: {enabled: true}, kd: {enabled: true}, friction: {enabled: true},
                       resampling_time_s: 5}
@@ -115,13 +121,26 @@ phases:
     actor: {steps_per_input: 4, reset: per_input}
     walk_test: {every: 50}
 
-# the defaults are this 2-core machine's measured recipe (about 2 h end to end)
+# the defaults are this 2-core machine's measured recipe (about 1.2 h from B0, 1.5 h with --profile scratch)
 default_profile: cpu
 
 profiles:
   cpu: {}
-  # every phase end to end in about a minute (CI)
+  # the blind base from random weights first (distill, pretrain): it walks, but on the bases made so its expert
+  # learns no use of e (docs/training.md, "A longer blind base" and "B0's lineage")
+  scratch:
+    seed: 0
+    phases.distill.enabled: true
+    phases.pretrain.enabled: true
+    phases.expert.start_from: pretrain
+    phases.sma.start_from: pretrain
+  # every phase end to end, from scratch, in about a minute (CI)
   smoke:
+    seed: 0
+    phases.distill.enabled: true
+    phases.pretrain.enabled: true
+    phases.expert.start_from: pretrain
+    phases.sma.start_from: pretrain
     env.episode_length_s: 2.0
     phases.distill.num_envs: 16
     phases.distill.steps_per_env: 8

@@ -75,7 +75,7 @@ class PhaseBase(Model):
     enabled: bool = Field(True, description="false: the phase is skipped (a profile may turn phases off)")
     policy: Optional[str] = Field(None, description="network spec trained here (default: the experiment's)")
     env: EnvSection = Field(default_factory=EnvSection, description="env fields changed for this phase")  # type: ignore[valid-type]
-    start_from: Optional[Name] = Field(None, description="the phase whose policy this one starts from (default: the previous enabled phase)")
+    start_from: Optional[str] = Field(None, min_length=1, description="the phase whose policy this one starts from, or a policy folder relative to this file (e.g. a committed one under policies/); default: the previous enabled phase")
     checkpoint_every: PosInt = Field(50, description="iterations between kept checkpoints (resume state: every iteration)")
     max_minutes: Optional[PosFloat] = Field(None, description="wall-clock budget of the phase")
     walk_test: WalkTest = Field(default_factory=WalkTest)
@@ -243,6 +243,7 @@ class PhasePlan:
     env: Any  # EnvConfig
     teacher: Optional[FsPath] = None  # distill phases: the teacher actor (file or policy folder)
     teacher_phase: Optional[str] = None  # distill phases: the earlier phase whose policy is the teacher
+    start_policy: Optional[FsPath] = None  # ``start_from`` given as a policy folder, not a phase
 
     @property
     def algorithm(self) -> str:
@@ -404,10 +405,15 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
             policy = _resolve_policy(settings.policy or spec.policy, base, merged, where)
             own = prune_none(settings.env.model_dump())
             env = _env_config(_merge_env(env_base, own), merged, ("phases", pname, "env"), own)
+            start_policy = None
             if settings.start_from is not None and (settings.start_from not in spec.phases or settings.start_from == pname):
-                others = [n for n in spec.phases if n != pname]
-                raise merged.error(("phases", pname, "start_from"), f"no phase '{settings.start_from}' to start from"
-                                   f"{did_you_mean(settings.start_from, others)}; the other phases: {', '.join(others)}")
+                folder = (FsPath(settings.start_from) if FsPath(settings.start_from).is_absolute() else base / settings.start_from).resolve()
+                if settings.start_from == pname or not (folder / "weights.pt").is_file():
+                    others = [n for n in spec.phases if n != pname]
+                    raise merged.error(("phases", pname, "start_from"), f"no phase '{settings.start_from}' to start from"
+                                       f"{did_you_mean(settings.start_from, others)}, and no policy folder at {folder}; "
+                                       f"the other phases: {', '.join(others)}")
+                start_policy = folder
             teacher, teacher_phase = None, None
             if isinstance(settings, DistillPhase) and settings.teacher in spec.phases:
                 order = list(spec.phases)
@@ -419,7 +425,7 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
                 teacher = (FsPath(settings.teacher) if FsPath(settings.teacher).is_absolute() else base / settings.teacher).resolve()
                 if not (teacher.is_file() or (teacher / "weights.pt").is_file()):
                     raise merged.error(("phases", pname, "teacher"), f"no teacher at {teacher} (an rsl_rl actor checkpoint, an snnspec policy folder relative to {name}, or an earlier phase)")
-            exp.phases.append(PhasePlan(pname, settings, policy, env, teacher, teacher_phase))
+            exp.phases.append(PhasePlan(pname, settings, policy, env, teacher, teacher_phase, start_policy))
         except SpecError as exc:
             errors += exc.diagnostics
     if errors:
@@ -431,6 +437,8 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
             resolved["phases"][pname]["policy"] = str(exp.phase(pname).policy)
         if exp.phase(pname).teacher is not None:
             resolved["phases"][pname]["teacher"] = str(exp.phase(pname).teacher)
+        if exp.phase(pname).start_policy is not None:
+            resolved["phases"][pname]["start_from"] = str(exp.phase(pname).start_policy)
     exp.data = resolved
     return exp
 

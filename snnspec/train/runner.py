@@ -57,7 +57,7 @@ def experiment_digest(exp: Experiment, seed: int) -> str:
 
     data["policy"] = sha(data["policy"])
     for p in data.get("phases", {}).values():
-        for key in ("policy", "teacher"):
+        for key in ("policy", "teacher", "start_from"):
             if p.get(key) and p[key] not in data["phases"]:  # a teacher phase's policy is made by the run
                 p[key] = sha(p[key])
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
@@ -169,7 +169,7 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
             raise TrainError(f"phase '{plan.name}' is disabled (enabled: false) in this experiment or profile")
         k = order.index(plan.name)
         before = _starts_from(plan, order)
-        previous = stand_in.get(before) or (run.phase(before) / "policy" if before else None)
+        previous = stand_in.get(before) or plan.start_policy or (run.phase(before) / "policy" if before else None)
         if before not in stand_in and (run.phase(plan.name) / "checkpoint.pt").is_file():
             previous = None  # a resumed phase: its checkpoint holds the weights
         elif before not in stand_in and previous is not None and not (previous / "weights.pt").is_file():
@@ -188,8 +188,8 @@ def train(exp: Experiment, run_root: Path, *, seed: int | None = None, phases: l
 
 
 def _starts_from(plan: PhasePlan, order: list[str]) -> str:
-    """The phase whose policy ``plan`` starts from: its ``start_from``, else the previous enabled phase ("" for
-    the first, or for a disabled one)."""
+    """The phase whose policy ``plan`` starts from: its ``start_from`` (a phase, or the policy folder it names),
+    else the previous enabled phase ("" for the first, or for a disabled one)."""
     if plan.settings.start_from:
         return plan.settings.start_from
     k = order.index(plan.name) if plan.name in order else 0

@@ -77,3 +77,19 @@ def test_overrides_are_located_on_the_command_line(tmp_path: Path) -> None:
     assert "--set env.terrain.preset=hils" in errors(path, overrides=["env.terrain.preset=hils"])
     assert "expected KEY=VALUE" in errors(path, overrides=["phases.pretrain.lr"])
     assert "--profile big: unknown profile 'big'" in errors(path, profile="big")
+
+
+def test_a_phase_starts_from_a_phase_or_a_policy_folder(tmp_path: Path) -> None:
+    """``start_from`` names an earlier phase or a policy folder relative to the file (resolved, absolute, in the
+    run's experiment.yaml); anything else is a located error that names both readings."""
+    two = GOOD.format(policy="{policy}").replace("profiles:", "  tune:\n    algorithm: ppo\n    start_from: pretrain\nprofiles:")
+    exp = load_experiment(write(tmp_path, two))
+    assert exp.phase("tune").settings.start_from == "pretrain" and exp.phase("tune").start_policy is None
+    committed = ROOT / "policies" / "sma_nonplastic_cpu"
+    exp = load_experiment(write(tmp_path, two), overrides=[f"phases.tune.start_from={committed}"])
+    assert exp.phase("tune").start_policy == committed and exp.data["phases"]["tune"]["start_from"] == str(committed)
+    assert load_experiment(ROOT / "specs" / "sma_adaptive.yaml").phase("expert").start_policy == ROOT / "policies" / "sma_blind_nonplastic_cpu"
+    msg = errors(write(tmp_path, two.replace("start_from: pretrain", "start_from: pretrian")))
+    assert ":12:17: phases.tune.start_from: no phase 'pretrian' to start from (did you mean 'pretrain'?)" in msg
+    assert "no policy folder at" in msg
+    assert "phases.tune.start_from: no phase 'tune'" in errors(write(tmp_path, two.replace("start_from: pretrain", "start_from: tune")))

@@ -87,3 +87,19 @@ def test_a_blind_estimator_run_holds_phi_s_window(run: Path) -> None:
     k = int(round(5.0 / told.dt))
     assert np.array_equal(told.vx[:k], blind.vx[:k]) and np.array_equal(told.modulators[:k], blind.modulators[:k])
     assert np.allclose(blind.modulators[k:], blind.modulators[k]) and not np.allclose(told.modulators[k + 1:], told.modulators[k])
+
+
+def test_the_default_recipe_starts_from_the_committed_blind_base(tmp_path: Path) -> None:
+    """The cpu profile skips the base phases and starts expert and sma from policies/sma_blind_nonplastic_cpu
+    (a spec-level ``start_from`` folder); run here as the smoke expert phase with that start."""
+    from snnspec.train.experiment import load_experiment
+
+    exp = load_experiment(SPEC)
+    b0 = ROOT / "policies" / "sma_blind_nonplastic_cpu"
+    assert [p.name for p in exp.phases if p.settings.enabled] == ["expert", "sma", "estimator"]
+    assert exp.phase("expert").start_policy == b0 and exp.phase("sma").start_policy == b0
+    r = train("--phase", "expert", "--set", "phases.expert.start_from=../policies/sma_blind_nonplastic_cpu",
+              "--run-dir", str(tmp_path / "x"))
+    assert r.returncode == 0, r.stderr
+    assert f"tensors from {b0}" in r.stdout + r.stderr
+    assert (tmp_path / "x" / "expert" / "policy" / "weights.pt").is_file()
