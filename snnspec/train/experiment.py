@@ -454,7 +454,8 @@ def check_policies(exp: Experiment) -> list[str]:
         if "action" not in outputs or "value" not in outputs:
             raise SpecError([Diagnostic(str(p.policy), 0, 0, "network.outputs",
                                         f"phase '{p.name}' trains this spec, which needs outputs 'action' and 'value' (it has {', '.join(outputs) or 'none'})")])
-        lines.append(f"{p.name}: {p.algorithm} on {ir.name}")
+        start = f" from {p.start_policy}" if p.start_policy is not None else ""
+        lines.append(f"{p.name}: {p.algorithm} on {ir.name}{start}" + ("" if p.settings.enabled else " (off)"))
     return lines
 
 
