@@ -121,7 +121,7 @@ phases:
     actor: {steps_per_input: 4, reset: per_input}
     walk_test: {every: 50}
 
-# the defaults are this 2-core machine's measured recipe (about 1.2 h from B0, 1.5 h with --profile scratch)
+# the defaults are this 2-core machine's measured recipe (about 50 min from B0 at 2 threads, 1.5 h with --profile scratch)
 default_profile: cpu
 
 profiles:
