@@ -324,6 +324,13 @@ def _apply(data: dict[str, Any], key: str, value: Any, origin: Origin, origins: 
     origins[parts] = origin
 
 
+def _beside(base: FsPath, text: str) -> FsPath:
+    """A path the experiment file names (a teacher, a policy folder to start from): absolute, or relative to the
+    file's folder ``base``."""
+    path = FsPath(text)
+    return (path if path.is_absolute() else base / path).resolve()
+
+
 def _resolve_policy(name: str, base: FsPath, src: SourceFile, path: Path) -> FsPath:
     from snnspec.spec.loader import library_root
 
@@ -407,7 +414,7 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
             env = _env_config(_merge_env(env_base, own), merged, ("phases", pname, "env"), own)
             start_policy = None
             if settings.start_from is not None and (settings.start_from not in spec.phases or settings.start_from == pname):
-                folder = (FsPath(settings.start_from) if FsPath(settings.start_from).is_absolute() else base / settings.start_from).resolve()
+                folder = _beside(base, settings.start_from)
                 if settings.start_from == pname or not (folder / "weights.pt").is_file():
                     others = [n for n in spec.phases if n != pname]
                     raise merged.error(("phases", pname, "start_from"), f"no phase '{settings.start_from}' to start from"
@@ -422,7 +429,7 @@ def load_experiment(path: str | os.PathLike[str], profile: Optional[str] = None,
                                        f"before '{pname}' (its policy is what this phase distils)")
                 teacher_phase = settings.teacher
             elif isinstance(settings, DistillPhase):
-                teacher = (FsPath(settings.teacher) if FsPath(settings.teacher).is_absolute() else base / settings.teacher).resolve()
+                teacher = _beside(base, settings.teacher)
                 if not (teacher.is_file() or (teacher / "weights.pt").is_file()):
                     raise merged.error(("phases", pname, "teacher"), f"no teacher at {teacher} (an rsl_rl actor checkpoint, an snnspec policy folder relative to {name}, or an earlier phase)")
             exp.phases.append(PhasePlan(pname, settings, policy, env, teacher, teacher_phase, start_policy))

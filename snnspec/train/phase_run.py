@@ -142,7 +142,8 @@ class PhaseRun:
     def snapshot(self) -> dict[str, Any]:
         return {
             "phase": self.plan.name, "policy_spec": str(self.plan.policy), "spec_text": self.spec_text,
-            "iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
+            "iteration": self.iteration, "elapsed_s": self.elapsed_s,
+            "policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
             "generator": self.generator.get_state(), "env": self.env.snapshot(),
             "actor_state": {k: v.detach().cpu() for k, v in self.state.items()},
             "obs": self.obs.cpu(), "priv": self.priv.cpu(), "first_walk": self.first_walk, "last_walk": self.last_walk,
