@@ -277,7 +277,7 @@ class _TrainProgress:
         self.bar.__exit__(*exc)  # type: ignore[arg-type]
 
     def echo(self, message: str) -> None:
-        self.console.print(message, highlight=False)
+        self.console.print(message, highlight=False, soft_wrap=True)  # a long path stays on one line
 
     def update(self, phase: str, iteration: int, total: int, row: dict) -> None:
         def f(key: str, fmt: str) -> str:
@@ -290,7 +290,7 @@ class _TrainProgress:
             self.tasks[phase] = self.bar.add_task(phase, total=total, completed=iteration - 1, info="")
         self.bar.update(self.tasks[phase], completed=iteration, info=info)
         if not self.live and (iteration == 1 or iteration % 10 == 0 or iteration == total or "walk/vx" in row and row["walk/vx"] is not None):
-            self.console.print(f"{phase} {iteration}/{total}: {info}", highlight=False)
+            self.console.print(f"{phase} {iteration}/{total}: {info}", highlight=False, soft_wrap=True)
 
 
 @app.command("adapt-test")

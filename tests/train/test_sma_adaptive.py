@@ -4,6 +4,7 @@ the frozen mu; the effective e throughout."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -22,8 +23,10 @@ PHASES = ("distill", "pretrain", "expert", "sma", "estimator")
 
 
 def train(*args: str, spec: Path = SPEC) -> subprocess.CompletedProcess:
+    # a narrow console: a message that names a long path must not be wrapped (CI's clone sits deeper than ours)
+    env = {**os.environ, "COLUMNS": "40"}
     return subprocess.run([sys.executable, "-m", "snnspec.cli", "train", str(spec), *FAST, *args],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+                          capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
 
 
 @pytest.fixture(scope="module")
