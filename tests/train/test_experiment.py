@@ -48,6 +48,15 @@ def test_the_shipped_experiment_and_its_profiles_resolve() -> None:
     assert load_experiment(SPEC).profile == "cpu"  # default_profile
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "benchmarks" / "experiments").glob("*.yaml")), ids=lambda p: p.name)
+def test_the_benchmark_experiments_resolve(path: Path) -> None:
+    """The probes docs/training.md quotes load, and the files they name beside them exist."""
+    exp = load_experiment(path)
+    for plan in exp.phases:
+        assert Path(plan.policy).is_file()
+        assert plan.start_policy is None or (Path(plan.start_policy) / "weights.pt").is_file()
+
+
 def test_profile_and_overrides_apply_in_order(tmp_path: Path) -> None:
     path = write(tmp_path, GOOD.format(policy="{policy}"))
     exp = load_experiment(path, profile="small", overrides=["phases.pretrain.num_envs=2", "env.noise.enabled=false"])
