@@ -2,7 +2,7 @@ snnspec: 1
 kind: experiment
 name: sma_a2c_on_target
 doc: >
-  A probe for issue 14 (docs/training.md, "The paper's A2C on the adaptive pathway"): SMA's phase 1 as the paper
+  A probe for issue 14 (docs/training.md, "Teaching by the sighted walker", A2C on the adaptive pathway): SMA's phase 1 as the paper
   trains it (A2C, truncated BPTT over 30-step windows through the plastic synapses, the paper's learning rates
   and trace penalty), started from the committed distilled student policies/sma_adaptive_cpu (input-plastic
   synapses under mu(e)) instead of from the non-plastic base: does the policy gradient keep its use of e?

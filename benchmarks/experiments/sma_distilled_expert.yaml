@@ -2,10 +2,11 @@ snnspec: 1
 kind: experiment
 name: sma_distilled_expert
 doc: >
-  A probe for issue 14 (docs/training.md, "An expert taught by the sighted walker"): the blind expert that reads
+  A probe for issue 14 (docs/training.md, "Teaching by the sighted walker", DX): the blind expert that reads
   e (sma_blind_expert.yaml: e projected onto h1) taught by DAgger from the MLP walker, which sees its trunk
-  velocity, under randomisation with a parameter step every 5 s, instead of learning its use of e by A2C. Give
-  the blind base with --start-from (e.g. a run's pretrain/policy); its weights learn at actor_lr, e -> h1 at lr.
+  velocity, under randomisation with a parameter step every 5 s, instead of learning its use of e by A2C. It
+  starts from the committed B0; --start-from gives another blind base (e.g. a run's pretrain/policy). The base's
+  weights learn at actor_lr, e -> h1 at lr.
 policy: ../../specs/sma_blind_expert.yaml
 seed: 2
 
